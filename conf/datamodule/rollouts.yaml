@@ -1,0 +1,9 @@
+_target_: datamodules.rollouts.RolloutDataModule
+data_dir: ${paths.data_dir}
+env: ${env}
+roots: ${model.roots}
+hierarchy: ${model.hierarchy}
+neighbor_backend: kdtree     # kdtree (scipy, fastest on CPU) or torch_cluster
+batch_size: 4
+num_workers: 0
+seed: ${seed}

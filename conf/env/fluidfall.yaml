@@ -1,0 +1,25 @@
+# FluidFall: two viscous drops fall, collide and merge (paper Sec. 5, appendix "Data Generation").
+name: fluidfall
+dt: 0.016666666666666666     # seconds per frame (1/60)
+frames: 121                  # frames per rollout
+neighbor_radius: 0.08        # metres; leaf relations within this distance
+history: 0                   # past velocities on top of the current one
+roots: 0                     # roots per hierarchical object (none here)
+objects:
+  - {name: small_drop, material: fluid, hierarchy: false}
+  - {name: large_drop, material: fluid, hierarchy: false}
+shapes: []                   # no kinematic boxes
+contact_radius: 0.0          # shape-particle relations within this distance of a box surface
+# Static container faces (metres): the floor at y = 0; null means open.
+boundary: {lower: [null, 0.0, null], upper: [null, null, null]}
+# Sampling ranges. The release gives none for the drops; these are the paper's particle counts and the
+# ranges read off the reference FleX rollouts' first frames.
+randomization:
+  small_drop: {cube: 4, centre_low: [0.20, 0.15, 0.10], centre_high: [0.30, 0.70, 0.25]}
+  large_drop: {cube: 5, centre_low: [0.28, 0.15, 0.15], centre_high: [0.33, 0.70, 0.25]}
+  spacing: 0.0275            # metres between particles in a drop (FleX's rest distance)
+  viscosity: [0.0, 0.0]
+# How the original per-frame layout stores this scene (for dpi.io.import_dpinet).
+original_layout:
+  object_particles: [64, 125]  # per object, in order; null = the remaining particles
+  scene_params: []

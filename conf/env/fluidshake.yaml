@@ -1,0 +1,28 @@
+# FluidShake: a block of fluid in a 5-wall box that moves along x.
+name: fluidshake
+dt: 0.016666666666666666
+frames: 301
+neighbor_radius: 0.08
+history: 0
+roots: 0
+objects:
+  - {name: fluid, material: fluid, hierarchy: false}
+shapes: [floor, left, right, back, front]
+# A wall relates to particles closer than this to its surface; with the 0.025 m walls it equals the
+# original rule (within 0.1 m of the wall's centre plane).
+contact_radius: 0.0875
+boundary: {lower: [null, null, null], upper: [null, null, null]}
+box: {height: 1.0, border: 0.025, depth: 0.2}   # metres; the box's x width is sampled per rollout
+randomization:
+  dim_x: [10, 11]            # particles, inclusive
+  dim_y: [15, 19]
+  dim_z: 3
+  spacing: 0.055
+  centre_x: [-0.2, 0.2]
+  extra_width: [0.0, 0.3]    # box width = dim_x * spacing + U(extra_width)
+  # Box velocity per frame: v += U(shake_noise) - shake_spring * x.
+  shake_noise: [-0.15, 0.15]
+  shake_spring: 0.1
+original_layout:
+  object_particles: [null]
+  scene_params: [x, y, z, dim_x, dim_y, dim_z, box_width, box_depth]

@@ -1,0 +1,29 @@
+# RiceGrip: two box fingers grip an elasto-plastic cuboid and reopen; the dent persists.
+name: ricegrip
+dt: 0.016666666666666666
+frames: 41                   # frames per grip; three grips per object in the original release
+neighbor_radius: 0.08
+history: 3                   # the original model sees 3 past velocities of rest and actual positions
+roots: 30
+objects:
+  - {name: rice, material: plastic, hierarchy: true}
+shapes: [finger_0, finger_1]
+# A finger relates to particles closer than this to its surface; with 0.15 m half-width fingers it is
+# the original rule (within 0.3 m of the finger's axis in the horizontal plane).
+contact_radius: 0.15
+boundary: {lower: [null, 0.0, null], upper: [null, null, null]}
+finger: {half_extents: [0.15, 0.8, 0.15], height: 0.6, rest_distance: 1.8}
+randomization:
+  dims: [8, 10]              # cuboid sides in particles (x, y, z each)
+  spacing: 0.1
+  cluster_stiffness: [0.3, 0.7]
+  cluster_plastic_threshold: [1.0e-5, 5.0e-4]
+  cluster_plastic_creep: [0.1, 0.3]
+  grip_offset: [0.0, 0.5]    # metres from the origin in the horizontal plane, at a uniform angle
+  grip_gap: [0.7, 1.0]       # finger distance at the closest point
+  grip_rate: 5.0             # the fingers follow sin(grip_rate * t)
+  grips_per_object: 3
+original_layout:
+  object_particles: [null]
+  # the file stores the plastic threshold times 1000
+  scene_params: [x, y, z, cluster_stiffness, cluster_plastic_threshold_x1000, cluster_plastic_creep]

@@ -1,0 +1,10 @@
+# python -m dpi.io.import_dpinet src=<a data_<Env> dir> env=<env> out=<dir>
+defaults:
+  - env: fluidfall
+  - paths: default
+  - hydra: default
+  - _self_
+
+src: ???                     # the original layout: <src>/<split>/<rollout>/<frame>.h5
+out: ${paths.data_dir}       # writes <out>/<env>/<split>.h5
+splits: [train, valid]       # splits converted where <src>/<split> exists

@@ -1,0 +1,8 @@
+# Offline by default: `wandb sync <run dir>/wandb` uploads later; logger.wandb.offline=false logs live.
+wandb:
+  _target_: lightning.pytorch.loggers.WandbLogger
+  save_dir: ${paths.output_dir}
+  project: dpi-net
+  name: ${env.name}-${model.name}
+  offline: true
+  log_model: false

@@ -1,0 +1,1 @@
+"""DPI-Net: dynamic particle interaction networks, with their data, graphs and training."""

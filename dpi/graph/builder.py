@@ -1,0 +1,210 @@
+"""Per-sample graph construction from the scene description and the current state."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from dpi.errors import UserError
+from dpi.graph.data import NodeType, ParticleGraph, RelationType
+from dpi.graph.hierarchy import object_roots
+from dpi.graph.neighbors import radius_pairs
+from dpi.graph.shapes import contact_pairs
+from dpi.scene import Material, Scene
+
+
+@dataclass
+class RolloutStructure:
+    """What stays fixed over a rollout. Shapes: N particles, S shapes, R roots."""
+
+    material: torch.Tensor         # (N,) long
+    instance: torch.Tensor         # (N,) long, object of each particle
+    root_of: torch.Tensor          # (N,) long, global root id or -1
+    root_object: torch.Tensor      # (R,) long
+    half_extents: torch.Tensor     # (S, 3)
+    root_index: torch.Tensor       # (2, E_root) relations among leaves and roots, node numbering
+    root_type: torch.Tensor        # (E_root,) long
+    rigid_object: torch.Tensor     # (objects,) bool
+
+    @property
+    def num_particles(self) -> int:
+        return self.material.shape[0]
+
+    @property
+    def num_shapes(self) -> int:
+        return self.half_extents.shape[0]
+
+    @property
+    def num_roots(self) -> int:
+        return self.root_object.shape[0]
+
+    @property
+    def num_nodes(self) -> int:
+        return self.num_particles + self.num_shapes + self.num_roots
+
+
+@dataclass
+class FrameState:
+    """The state a graph is built from. Shapes: N particles, S shapes, H history."""
+
+    positions: torch.Tensor                  # (N, 3)
+    velocities: torch.Tensor                 # (N, H + 1, 3), oldest first
+    shape_positions: torch.Tensor            # (S, 3)
+    shape_velocities: torch.Tensor           # (S, H + 1, 3)
+    shape_quats: torch.Tensor                # (S, 4)
+    rest_positions: torch.Tensor | None = None   # (N, 3), plastic scenes
+    rest_velocities: torch.Tensor | None = None  # (N, H + 1, 3)
+
+
+class GraphBuilder:
+    """Builds ParticleGraphs for one scene.
+
+    `structure()` fixes a rollout's objects and roots (from its first frame); `relations()` rebuilds
+    the radius and contact relations from current positions; `graph()` assembles a sample.
+    """
+
+    def __init__(self, scene: Scene, neighbor_backend: str = "kdtree", seed: int = 0):
+        self.scene = scene
+        self.neighbor_backend = neighbor_backend
+        self.seed = seed
+
+    def structure(self, positions0: np.ndarray, material: np.ndarray, instance: np.ndarray, clusters: np.ndarray,
+                  half_extents: np.ndarray | None, where: str = "rollout") -> RolloutStructure:
+        """Shapes: positions0 (N, 3), material/instance/clusters (N,), half_extents (S, 3) or None."""
+        objects = self.scene.objects
+        self._check_objects(material, instance, half_extents, where)
+        root_of = np.full(len(material), -1, dtype=np.int64)
+        root_object: list[int] = []
+        for index, obj in enumerate(objects):
+            if not obj.hierarchy:
+                continue
+            members = np.nonzero(instance == index)[0]
+            labels = object_roots(positions0[members], clusters[members], self.scene.roots, obj.name, self.seed)
+            root_of[members] = labels + len(root_object)
+            root_object.extend([index] * self.scene.roots)
+        num_shapes = 0 if half_extents is None else len(half_extents)
+        structure = RolloutStructure(
+            material=torch.as_tensor(material, dtype=torch.long),
+            instance=torch.as_tensor(instance, dtype=torch.long),
+            root_of=torch.from_numpy(root_of),
+            root_object=torch.tensor(root_object, dtype=torch.long),
+            half_extents=torch.zeros(0, 3) if half_extents is None else torch.as_tensor(half_extents).float(),
+            root_index=torch.zeros(2, 0, dtype=torch.long),
+            root_type=torch.zeros(0, dtype=torch.long),
+            rigid_object=torch.tensor([o.material == Material.RIGID for o in objects]),
+        )
+        structure.root_index, structure.root_type = _root_relations(structure.root_of, structure.root_object,
+                                                                   len(material) + num_shapes)
+        return structure
+
+    def _check_objects(self, material, instance, half_extents, where: str) -> None:
+        objects = self.scene.objects
+        if instance.size and instance.max() >= len(objects):
+            raise UserError(f"{where}: instance: object id {instance.max()} but env.objects lists {len(objects)}")
+        for index, obj in enumerate(objects):
+            codes = np.unique(material[instance == index])
+            if codes.size and (codes.size > 1 or codes[0] != obj.material):
+                raise UserError(f"{where}: material: object {index} ({obj.name}) has codes {codes.tolist()}, "
+                                f"env.objects says {obj.material.name.lower()} ({int(obj.material)})")
+        num_shapes = 0 if half_extents is None else len(half_extents)
+        if num_shapes != self.scene.num_shapes:
+            raise UserError(f"{where}: shape_half_extents: {num_shapes} shapes, env.shapes lists {self.scene.num_shapes}")
+
+    def relations(self, structure: RolloutStructure, positions: torch.Tensor, shape_positions: torch.Tensor,
+                  shape_quats: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """All relations of a sample, sorted by type. Shapes: -> edge_index (2, E), relation_type (E,)."""
+        leaf = radius_pairs(positions, self.scene.neighbor_radius, self.neighbor_backend)
+        sender_obj, receiver_obj = structure.instance[leaf[0]], structure.instance[leaf[1]]
+        # A rigid object moves as one: relations inside it carry nothing (the hierarchy gathers it).
+        leaf = leaf[:, ~((sender_obj == receiver_obj) & structure.rigid_object[receiver_obj])]
+        particle, shape = contact_pairs(positions, shape_positions, shape_quats, structure.half_extents,
+                                        self.scene.contact_radius)
+        contact = torch.stack([shape + structure.num_particles, particle])
+        edge_index = torch.cat([leaf, contact, structure.root_index], dim=1)
+        relation_type = torch.cat([
+            torch.full((leaf.shape[1],), RelationType.PARTICLE_PARTICLE, dtype=torch.long),
+            torch.full((contact.shape[1],), RelationType.SHAPE_PARTICLE, dtype=torch.long),
+            structure.root_type,
+        ])
+        return edge_index, relation_type
+
+    def graph(self, structure: RolloutStructure, state: FrameState, target: FrameState | None = None,
+              **graph_attrs) -> ParticleGraph:
+        """A sample at time t from its state (and the state at t + 1 as targets)."""
+        edge_index, relation_type = self.relations(structure, state.positions, state.shape_positions,
+                                                   state.shape_quats)
+        n, s, r = structure.num_particles, structure.num_shapes, structure.num_roots
+        num_objects = len(self.scene.objects)
+        data = ParticleGraph(
+            edge_index=edge_index,
+            relation_type=relation_type,
+            node_type=torch.cat([torch.full((n,), NodeType.PARTICLE), torch.full((s,), NodeType.SHAPE),
+                                 torch.full((r,), NodeType.ROOT)]).long(),
+            material=torch.cat([structure.material, torch.full((s,), -1),
+                                structure.material.new_tensor([int(self.scene.objects[o].material)
+                                                               for o in structure.root_object])]).long(),
+            object_index=torch.cat([structure.instance, num_objects + torch.arange(s), structure.root_object]).long(),
+            num_objects=num_objects + s,
+            num_nodes=structure.num_nodes,
+            pos=self._nodes(structure, state.positions, state.shape_positions),
+            vel=self._nodes(structure, state.velocities, state.shape_velocities),
+            **graph_attrs,
+        )
+        if state.rest_positions is not None:
+            data.rest_pos = self._nodes(structure, state.rest_positions, state.shape_positions)
+            data.rest_vel = self._nodes(structure, state.rest_velocities, state.shape_velocities)
+        if s:
+            data.quat = self._shape_rows(structure, state.shape_quats)
+            data.half_extents = self._shape_rows(structure, structure.half_extents)
+        if target is not None:
+            data.target_pos = self._nodes(structure, target.positions, target.shape_positions)
+            if target.rest_positions is not None:
+                data.target_rest_pos = self._nodes(structure, target.rest_positions, target.shape_positions)
+            if s:
+                data.target_quat = self._shape_rows(structure, target.shape_quats)
+        return data
+
+    @staticmethod
+    def _nodes(structure: RolloutStructure, particle_values: torch.Tensor, shape_values: torch.Tensor) -> torch.Tensor:
+        """Stack particle, shape and root rows (roots: the mean of their particles)."""
+        roots = root_means(particle_values, structure.root_of, structure.num_roots)
+        return torch.cat([particle_values.float(), shape_values.float(), roots])
+
+    @staticmethod
+    def _shape_rows(structure: RolloutStructure, shape_values: torch.Tensor) -> torch.Tensor:
+        rows = torch.zeros(structure.num_nodes, shape_values.shape[-1])
+        rows[structure.num_particles:structure.num_particles + structure.num_shapes] = shape_values.float()
+        return rows
+
+
+def root_means(values: torch.Tensor, root_of: torch.Tensor, num_roots: int) -> torch.Tensor:
+    """Mean of each root's particles. Shapes: values (N, ...), root_of (N,) -> (R, ...)."""
+    values = values.float()
+    out = values.new_zeros((num_roots, *values.shape[1:]))
+    if num_roots == 0:
+        return out
+    member = root_of >= 0
+    out.index_add_(0, root_of[member], values[member])
+    counts = torch.bincount(root_of[member], minlength=num_roots).clamp_min(1)
+    return out / counts.view(-1, *([1] * (values.dim() - 1)))
+
+
+def _root_relations(root_of: torch.Tensor, root_object: torch.Tensor, first_root: int
+                    ) -> tuple[torch.Tensor, torch.Tensor]:
+    """LeafToRoot, RootToRoot (all pairs of one object's roots, self included) and RootToLeaf.
+
+    Shapes: -> (2, E) in node numbering (roots start at `first_root`), (E,) relation types.
+    """
+    leaves = torch.nonzero(root_of >= 0).flatten()
+    roots = root_of[leaves] + first_root
+    same_object = root_object[:, None] == root_object[None, :]
+    root_receiver, root_sender = torch.nonzero(same_object, as_tuple=True)
+    parts = [
+        (torch.stack([leaves, roots]), RelationType.LEAF_TO_ROOT),
+        (torch.stack([root_sender + first_root, root_receiver + first_root]), RelationType.ROOT_TO_ROOT),
+        (torch.stack([roots, leaves]), RelationType.ROOT_TO_LEAF),
+    ]
+    index = torch.cat([p for p, _ in parts], dim=1)
+    types = torch.cat([torch.full((p.shape[1],), t, dtype=torch.long) for p, t in parts])
+    return index, types

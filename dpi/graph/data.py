@@ -1,0 +1,42 @@
+"""The interaction graph of one sample, as torch_geometric data that batches correctly."""
+from __future__ import annotations
+
+from enum import IntEnum
+from typing import Any
+
+from torch_geometric.data import Data
+
+
+class NodeType(IntEnum):
+    PARTICLE = 0
+    SHAPE = 1
+    ROOT = 2
+
+
+class RelationType(IntEnum):
+    """Relation types, in the order stages use them (edges are sorted by type)."""
+
+    PARTICLE_PARTICLE = 0
+    SHAPE_PARTICLE = 1
+    LEAF_TO_ROOT = 2
+    ROOT_TO_ROOT = 3
+    ROOT_TO_LEAF = 4
+
+
+class ParticleGraph(Data):
+    """Nodes are [particles | shapes | roots]; relations point from sender to receiver.
+
+    Shapes (n nodes, E relations, H history):
+        edge_index (2, E) long, row 0 sender j, row 1 receiver i; relation_type (E,) long
+        node_type (n,) long; material (n,) long (-1 for shapes); object_index (n,) long, unique per
+        object within a graph and offset by `num_objects` when batched
+        pos (n, 3), vel (n, H + 1, 3): positions at t and velocities at t-H..t (roots: member means)
+        target_pos (n, 3): positions at t + 1
+        plastic scenes: rest_pos (n, 3), rest_vel (n, H + 1, 3), target_rest_pos (n, 3)
+        scenes with shapes: quat (n, 4), target_quat (n, 4), half_extents (n, 3) (zero off shapes)
+    """
+
+    def __inc__(self, key: str, value: Any, *args, **kwargs) -> Any:
+        if key == "object_index":
+            return self.num_objects
+        return super().__inc__(key, value, *args, **kwargs)

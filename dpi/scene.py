@@ -1,0 +1,151 @@
+"""The scene description of an env config, checked once, read by the graph builder and the model.
+
+Nothing in the code is special-cased by env name: what a scene has (materials, hierarchies, shapes,
+boundary faces) is all here.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import Any, Mapping, Sequence
+
+from dpi.errors import ConfigError
+
+
+class Material(IntEnum):
+    """Material codes as stored in rollout files (`material` int8)."""
+
+    FLUID = 0
+    RIGID = 1
+    PLASTIC = 2
+
+
+MATERIAL_NAMES = {"fluid": Material.FLUID, "rigid": Material.RIGID, "plastic": Material.PLASTIC}
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    name: str
+    material: Material
+    hierarchy: bool
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What an env is made of. Distances in metres, time in seconds.
+
+    `boundary_lower[d]` / `boundary_upper[d]` is the static container face on axis d, or None if open.
+    """
+
+    name: str
+    dt: float
+    frames: int
+    neighbor_radius: float
+    history: int
+    roots: int
+    objects: tuple[SceneObject, ...]
+    shapes: tuple[str, ...]
+    contact_radius: float
+    boundary_lower: tuple[float | None, float | None, float | None]
+    boundary_upper: tuple[float | None, float | None, float | None]
+
+    @property
+    def materials(self) -> frozenset[Material]:
+        return frozenset(obj.material for obj in self.objects)
+
+    @property
+    def has_plastic(self) -> bool:
+        return Material.PLASTIC in self.materials
+
+    @property
+    def num_shapes(self) -> int:
+        return len(self.shapes)
+
+    @classmethod
+    def from_config(cls, env: Mapping[str, Any]) -> "Scene":
+        """Check an env config (a dict or DictConfig) and build the scene; errors name the key."""
+        objects = tuple(_scene_object(i, obj) for i, obj in enumerate(_get(env, "objects", Sequence)))
+        if not objects:
+            raise ConfigError("env.objects: expected at least one object")
+        shapes = tuple(str(s) for s in _get(env, "shapes", Sequence))
+        boundary = _get(env, "boundary", Mapping)
+        scene = cls(
+            name=str(_get(env, "name", str)),
+            dt=_positive(env, "dt"),
+            frames=int(_positive(env, "frames")),
+            neighbor_radius=_positive(env, "neighbor_radius"),
+            history=int(_non_negative(env, "history")),
+            roots=int(_non_negative(env, "roots")),
+            objects=objects,
+            shapes=shapes,
+            contact_radius=float(_non_negative(env, "contact_radius")),
+            boundary_lower=_faces(boundary, "lower"),
+            boundary_upper=_faces(boundary, "upper"),
+        )
+        if scene.shapes and scene.contact_radius <= 0:
+            raise ConfigError("env.contact_radius: expected > 0 when env.shapes is not empty")
+        return scene
+
+    def with_hierarchy(self, roots: int, hierarchy: bool = True) -> "Scene":
+        """The same scene with `roots` roots per hierarchical object, or none if `hierarchy` is off."""
+        if roots < 0:
+            raise ConfigError(f"model.roots: expected >= 0, got {roots}")
+        objects = tuple(
+            SceneObject(o.name, o.material, o.hierarchy and hierarchy and roots > 0) for o in self.objects
+        )
+        return Scene(**{**self.__dict__, "roots": roots, "objects": objects})
+
+
+def _get(env: Mapping[str, Any], key: str, kind: type) -> Any:
+    if key not in env:
+        raise ConfigError(f"env.{key}: missing")
+    value = env[key]
+    if kind is Sequence and (isinstance(value, (str, bytes)) or not _is_sequence(value)):
+        raise ConfigError(f"env.{key}: expected a list, got {value!r}")
+    if kind is Mapping and not hasattr(value, "keys"):
+        raise ConfigError(f"env.{key}: expected a mapping, got {value!r}")
+    return value
+
+
+def _is_sequence(value: Any) -> bool:
+    return hasattr(value, "__len__") and hasattr(value, "__getitem__") and not hasattr(value, "keys")
+
+
+def _number(env: Mapping[str, Any], key: str) -> float:
+    value = _get(env, key, float)
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"env.{key}: expected a number, got {value!r}") from None
+
+
+def _positive(env: Mapping[str, Any], key: str) -> float:
+    value = _number(env, key)
+    if not value > 0:
+        raise ConfigError(f"env.{key}: expected > 0, got {value}")
+    return value
+
+
+def _non_negative(env: Mapping[str, Any], key: str) -> float:
+    value = _number(env, key)
+    if not value >= 0:
+        raise ConfigError(f"env.{key}: expected >= 0, got {value}")
+    return value
+
+
+def _scene_object(index: int, obj: Mapping[str, Any]) -> SceneObject:
+    where = f"env.objects[{index}]"
+    material = str(obj.get("material"))
+    if material not in MATERIAL_NAMES:
+        raise ConfigError(f"{where}.material: expected one of {', '.join(MATERIAL_NAMES)}, got {material!r}")
+    return SceneObject(str(obj.get("name", index)), MATERIAL_NAMES[material], bool(obj.get("hierarchy", False)))
+
+
+def _faces(boundary: Mapping[str, Any], side: str) -> tuple[float | None, float | None, float | None]:
+    faces = boundary.get(side)
+    if faces is None or not _is_sequence(faces) or len(faces) != 3:
+        raise ConfigError(f"env.boundary.{side}: expected 3 entries (a number or null per axis), got {faces!r}")
+    try:
+        return tuple(None if f is None else float(f) for f in faces)  # type: ignore[return-value]
+    except (TypeError, ValueError):
+        raise ConfigError(f"env.boundary.{side}: expected numbers or null, got {list(faces)!r}") from None

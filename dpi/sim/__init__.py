@@ -1,0 +1,1 @@
+"""The ground-truth particle simulator and its scenes."""

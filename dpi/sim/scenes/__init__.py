@@ -1,0 +1,1 @@
+"""The paper's four scenes: sampling and scripted kinematic shapes."""

@@ -1,0 +1,102 @@
+import subprocess
+import sys
+
+import pytest
+from hydra.utils import instantiate
+
+from dpi.errors import ConfigError
+from dpi.scene import Material, Scene
+from tests.conftest import ENVS, ROOT, compose_config
+
+
+@pytest.mark.parametrize("env", ENVS)
+def test_every_env_composes_into_a_scene(env, tmp_path):
+    cfg = compose_config("train", [f"env={env}"], tmp_path)
+    scene = Scene.from_config(cfg.env)
+    assert scene.name == env
+    assert scene.dt == pytest.approx(1 / 60)
+    assert cfg.model.roots == cfg.env.roots
+    assert cfg.datamodule.data_dir == f"{tmp_path}/data"
+
+
+def test_scenes_model_only_what_they_need(tmp_path):
+    scenes = {env: Scene.from_config(compose_config("train", [f"env={env}"], tmp_path).env) for env in ENVS}
+    assert scenes["fluidfall"].materials == {Material.FLUID} and not scenes["fluidfall"].shapes
+    assert [o.hierarchy for o in scenes["boxbath"].objects] == [True, False]
+    assert scenes["fluidshake"].num_shapes == 5 and not any(o.hierarchy for o in scenes["fluidshake"].objects)
+    assert scenes["ricegrip"].has_plastic and scenes["ricegrip"].history == 3 and scenes["ricegrip"].roots == 30
+
+
+def test_roots_override_reaches_the_model_and_datamodule(tmp_path):
+    cfg = compose_config("train", ["env=ricegrip", "model.roots=12"], tmp_path)
+    assert cfg.model.roots == 12 and cfg.datamodule.roots == 12
+    assert compose_config("train", ["env=ricegrip", "model=dpi_nohier"], tmp_path).datamodule.hierarchy is False
+
+
+def test_cfg_job_prints_the_composed_config():
+    out = subprocess.run([sys.executable, "-m", "dpi.train", "env=ricegrip", "model.roots=30", "--cfg", "job"],
+                         cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    assert "name: ricegrip" in out
+    assert "roots: 30" in out.split("model:")[1]
+
+
+@pytest.mark.parametrize("override, message", [
+    ("env=ricegrp", "Could not find 'env/ricegrp'"),
+    ("model.rootz=3", "Key 'rootz' is not in struct"),
+])
+def test_bad_overrides_fail_at_start_with_hydras_message(override, message):
+    result = subprocess.run([sys.executable, "-m", "dpi.train", override, "--cfg", "job"], cwd=ROOT,
+                            capture_output=True, text=True)
+    assert result.returncode != 0
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_bad_value_fails_with_one_line_naming_the_key(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "dpi.train", "env.neighbor_radius=-1",
+                             f"paths.root_dir={tmp_path}"], cwd=ROOT, capture_output=True, text=True)
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == ["error: env.neighbor_radius: expected > 0, got -1.0"]
+
+
+@pytest.mark.parametrize("edit, key", [
+    (lambda env: env.objects[0].__setitem__("material", "goo"), "env.objects[0].material"),
+    (lambda env: env.__setitem__("frames", 0), "env.frames"),
+    (lambda env: env.boundary.__setitem__("lower", [0.0]), "env.boundary.lower"),
+    (lambda env: env.__setitem__("objects", []), "env.objects"),
+])
+def test_scene_errors_name_the_key(edit, key, tmp_path):
+    env = compose_config("train", ["env=boxbath"], tmp_path).env
+    edit(env)
+    with pytest.raises(ConfigError, match=key.replace("[", r"\[").replace("]", r"\]")):
+        Scene.from_config(env)
+
+
+def test_negative_roots_is_a_config_error(tmp_path):
+    with pytest.raises(ConfigError, match="model.roots"):
+        Scene.from_config(compose_config("train", ["env=boxbath"], tmp_path).env).with_hierarchy(-1)
+
+
+@pytest.mark.parametrize("logger, names", [
+    ("csv", ["csv"]), ("tensorboard", ["tensorboard"]), ("wandb", ["wandb"]),
+    ("many", ["csv", "tensorboard", "wandb"]), ("none", []),
+])
+def test_logger_choices_instantiate(logger, names, tmp_path):
+    cfg = compose_config("train", [f"logger={logger}"], tmp_path)
+    assert sorted(cfg.get("logger") or {}) == sorted(names)
+    for name in names:
+        assert instantiate(cfg.logger[name]) is not None
+
+
+@pytest.mark.parametrize("trainer", ["cpu", "gpu", "ddp"])
+def test_trainer_choices_compose(trainer, tmp_path):
+    cfg = compose_config("train", [f"trainer={trainer}"], tmp_path)
+    assert cfg.trainer._target_ == "lightning.pytorch.Trainer"
+    assert cfg.trainer.default_root_dir == str(tmp_path / "run")
+
+
+def test_callbacks_and_debug_compose(tmp_path):
+    cfg = compose_config("train", ["debug=fast", "callbacks=none"], tmp_path)
+    assert cfg.trainer.limit_train_batches == 3 and not cfg.get("callbacks")
+    callbacks = compose_config("train", [], tmp_path).callbacks
+    assert callbacks.model_checkpoint.dirpath == str(tmp_path / "run" / "checkpoints")

@@ -1,0 +1,82 @@
+import numpy as np
+import pytest
+import torch
+from hydra.utils import instantiate
+
+from dpi.errors import RolloutFileError
+from dpi.graph import NodeType
+from dpi.io.rollouts import RolloutFile
+from tests.conftest import compose_config
+
+
+def datamodule(env, data, tmp_path, *overrides):
+    cfg = compose_config("train", [f"env={env}", f"paths.data_dir={data}", *overrides], tmp_path)
+    dm = instantiate(cfg.datamodule)
+    dm.setup("fit")
+    return dm
+
+
+def batches(loader, count):
+    out = []
+    for batch in loader:
+        out.append(batch)
+        if len(out) == count:
+            return out
+    return out
+
+
+def test_zero_and_two_workers_give_the_same_batches(imported_data, tmp_path):
+    single = datamodule("boxbath", imported_data, tmp_path, "datamodule.batch_size=3")
+    multi = datamodule("boxbath", imported_data, tmp_path, "datamodule.batch_size=3", "datamodule.num_workers=2")
+    for loader in ("train_dataloader", "val_dataloader"):
+        for a, b in zip(batches(getattr(single, loader)(), 3), batches(getattr(multi, loader)(), 3)):
+            assert a.num_graphs == b.num_graphs == 3
+            for key in ("edge_index", "pos", "vel", "target_pos", "frame", "rollout"):
+                assert torch.equal(a[key], b[key])
+
+
+def test_samples_hold_the_state_and_next_positions(imported_data, tmp_path):
+    dm = datamodule("ricegrip", imported_data, tmp_path)
+    dataset = dm.datasets["valid"]
+    assert len(dataset) == 3 * (41 - 1 - 3)  # t = H .. T-2
+    with RolloutFile(imported_data / "ricegrip" / "valid.h5") as f:
+        rollout = f.rollout(1)
+    item = next(i for i, (r, t) in enumerate(dataset.index) if (r, t) == (1, 20))
+    graph = dataset[item]
+    n = rollout.num_particles
+    particles = graph.node_type == NodeType.PARTICLE
+    assert int(particles.sum()) == n
+    np.testing.assert_array_equal(graph.pos[:n].numpy(), rollout.positions[20])
+    np.testing.assert_array_equal(graph.target_pos[:n].numpy(), rollout.positions[21])
+    np.testing.assert_array_equal(graph.target_rest_pos[:n].numpy(), rollout.rest_positions[21])
+    np.testing.assert_array_equal(graph.pos[n:n + 2].numpy(), rollout.shape_positions[20])
+    assert graph.vel.shape == (graph.num_nodes, 4, 3)
+    dt = 1 / 60
+    for k, frame in enumerate(range(17, 21)):
+        expected = (rollout.positions[frame] - rollout.positions[frame - 1]) / dt
+        np.testing.assert_allclose(graph.vel[:n, k].numpy(), expected, rtol=1e-5, atol=1e-5)
+        expected_rest = (rollout.rest_positions[frame] - rollout.rest_positions[frame - 1]) / dt
+        np.testing.assert_allclose(graph.rest_vel[:n, k].numpy(), expected_rest, rtol=1e-5, atol=1e-5)
+    assert set(dm.stats) >= {"position", "velocity", "rest_position", "rest_velocity"}
+
+
+def test_recorded_velocities_are_used_where_the_file_has_them(imported_data, tmp_path):
+    dm = datamodule("fluidfall", imported_data, tmp_path)
+    graph = dm.datasets["valid"][0]
+    with RolloutFile(imported_data / "fluidfall" / "valid.h5") as f:
+        rollout = f.rollout(0)
+    np.testing.assert_array_equal(graph.vel[:, 0].numpy(), rollout.velocities[0])
+    assert np.abs(rollout.velocities[0]).max() > 0.1
+
+
+def test_data_of_another_env_is_refused(imported_data, tmp_path):
+    (tmp_path / "data" / "boxbath").mkdir(parents=True)
+    for split in ("train", "valid"):
+        (tmp_path / "data" / "boxbath" / f"{split}.h5").symlink_to(imported_data / "fluidfall" / f"{split}.h5")
+    with pytest.raises(RolloutFileError, match="attribute env: expected 'boxbath', got 'fluidfall'"):
+        datamodule("boxbath", tmp_path / "data", tmp_path)
+
+
+def test_missing_split_names_the_file(tmp_path):
+    with pytest.raises(RolloutFileError, match="fluidshake/train.h5: no such rollout file"):
+        datamodule("fluidshake", tmp_path / "nothing", tmp_path)
