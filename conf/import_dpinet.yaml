@@ -8,3 +8,6 @@ defaults:
 src: ???                     # the original layout: <src>/<split>/<rollout>/<frame>.h5
 out: ${paths.data_dir}       # writes <out>/<env>/<split>.h5
 splits: [train, valid]       # splits converted where <src>/<split> exists
+# Instead of `splits`: regroup one source split's rollouts, e.g.
+# {train: {from: valid, rollouts: [0, 1]}, valid: {from: valid, rollouts: [2]}}
+regroup: null

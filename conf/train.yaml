@@ -3,6 +3,7 @@ defaults:
   - env: fluidfall
   - model: dpi
   - datamodule: rollouts
+  - task: dynamics
   - trainer: cpu
   - logger: csv
   - callbacks: default
@@ -13,3 +14,5 @@ defaults:
   - _self_
 
 seed: 0
+threads: 1                   # torch CPU threads; one thread per process is the robust choice on few cores
+eval_rollouts: null          # valid rollouts in the final evaluation (null: all)

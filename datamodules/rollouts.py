@@ -48,7 +48,9 @@ class RolloutSamples(Dataset):
     def __getitem__(self, item: int) -> ParticleGraph:
         rollout, t = self.index[item]
         state, target = self.states(rollout, t)
-        return self.builder.graph(self.structure(rollout), state, target, rollout=rollout, frame=t)
+        rf, i = self.rollouts.locate(rollout)
+        params = self.builder.physical_params(rf.rollout_attrs(i), where=f"{rf.path}: rollout {i:05d}")
+        return self.builder.graph(self.structure(rollout), state, target, rollout=rollout, frame=t, params=params)
 
     def states(self, rollout: int, t: int) -> tuple[FrameState, FrameState]:
         """The state at t (with H past velocities) and the state at t + 1."""
@@ -92,11 +94,13 @@ class RolloutDataModule(pl.LightningDataModule):
     """
 
     def __init__(self, data_dir: str, env: Mapping[str, Any], roots: int, hierarchy: bool = True,
+                 hierarchy_all: bool = False, relations: str = "radius", max_particles: int | None = None,
                  neighbor_backend: str = "kdtree", batch_size: int = 4, num_workers: int = 0, seed: int = 0):
         super().__init__()
         self.data_dir = str(data_dir)
-        self.scene = Scene.from_config(env).with_hierarchy(int(roots), bool(hierarchy))
-        self.builder = GraphBuilder(self.scene, neighbor_backend, seed=seed)
+        self.scene = Scene.from_config(env).with_hierarchy(int(roots), bool(hierarchy), bool(hierarchy_all))
+        self.builder = GraphBuilder(self.scene, neighbor_backend, seed=seed, relations=relations,
+                                    max_particles=max_particles)
         self.batch_size = int(batch_size)
         self.num_workers = int(num_workers)
         self.seed = int(seed)

@@ -48,6 +48,7 @@ class Scene:
     contact_radius: float
     boundary_lower: tuple[float | None, float | None, float | None]
     boundary_upper: tuple[float | None, float | None, float | None]
+    physical_params: tuple[tuple[str, float, float], ...] = ()  # (name, low, high), per rollout
 
     @property
     def materials(self) -> frozenset[Material]:
@@ -81,17 +82,20 @@ class Scene:
             contact_radius=float(_non_negative(env, "contact_radius")),
             boundary_lower=_faces(boundary, "lower"),
             boundary_upper=_faces(boundary, "upper"),
+            physical_params=_params(env.get("physical_params") or {}),
         )
         if scene.shapes and scene.contact_radius <= 0:
             raise ConfigError("env.contact_radius: expected > 0 when env.shapes is not empty")
         return scene
 
-    def with_hierarchy(self, roots: int, hierarchy: bool = True) -> "Scene":
-        """The same scene with `roots` roots per hierarchical object, or none if `hierarchy` is off."""
+    def with_hierarchy(self, roots: int, hierarchy: bool = True, every_object: bool = False) -> "Scene":
+        """The same scene with `roots` roots per hierarchical object (every object if `every_object`),
+        or none if `hierarchy` is off."""
         if roots < 0:
             raise ConfigError(f"model.roots: expected >= 0, got {roots}")
         objects = tuple(
-            SceneObject(o.name, o.material, o.hierarchy and hierarchy and roots > 0) for o in self.objects
+            SceneObject(o.name, o.material, (o.hierarchy or every_object) and hierarchy and roots > 0)
+            for o in self.objects
         )
         return Scene(**{**self.__dict__, "roots": roots, "objects": objects})
 
@@ -149,3 +153,16 @@ def _faces(boundary: Mapping[str, Any], side: str) -> tuple[float | None, float 
         return tuple(None if f is None else float(f) for f in faces)  # type: ignore[return-value]
     except (TypeError, ValueError):
         raise ConfigError(f"env.boundary.{side}: expected numbers or null, got {list(faces)!r}") from None
+
+
+def _params(params: Mapping[str, Any]) -> tuple[tuple[str, float, float], ...]:
+    out = []
+    for name, bounds in params.items():
+        try:
+            low, high = (float(b) for b in bounds)
+        except (TypeError, ValueError):
+            raise ConfigError(f"env.physical_params.{name}: expected [low, high], got {bounds!r}") from None
+        if not high > low:
+            raise ConfigError(f"env.physical_params.{name}: expected low < high, got [{low}, {high}]")
+        out.append((str(name), low, high))
+    return tuple(out)

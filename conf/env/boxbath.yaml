@@ -11,6 +11,7 @@ objects:
 shapes: []                   # the bath is static: it enters as the boundary below, not as shape nodes
 contact_radius: 0.0
 # The bath's faces, read off the reference FleX rollouts (particles stay within 5 mm of them).
+physical_params: {}
 boundary: {lower: [0.0, 0.0, 0.0], upper: [1.25, null, 0.39]}
 randomization:
   cube: {side: 4, spacing: 0.05, centre_x: [0.60, 1.05], centre_z: [0.08, 0.32]}

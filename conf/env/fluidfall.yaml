@@ -11,6 +11,7 @@ objects:
 shapes: []                   # no kinematic boxes
 contact_radius: 0.0          # shape-particle relations within this distance of a box surface
 # Static container faces (metres): the floor at y = 0; null means open.
+physical_params: {}             # sampled per rollout and fed to the model: name -> [low, high]
 boundary: {lower: [null, 0.0, null], upper: [null, null, null]}
 # Sampling ranges. The release gives none for the drops; these are the paper's particle counts and the
 # ranges read off the reference FleX rollouts' first frames.

@@ -11,6 +11,7 @@ shapes: [floor, left, right, back, front]
 # A wall relates to particles closer than this to its surface; with the 0.025 m walls it equals the
 # original rule (within 0.1 m of the wall's centre plane).
 contact_radius: 0.0875
+physical_params: {}
 boundary: {lower: [null, null, null], upper: [null, null, null]}
 box: {height: 1.0, border: 0.025, depth: 0.2}   # metres; the box's x width is sampled per rollout
 randomization:

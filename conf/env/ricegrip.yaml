@@ -11,6 +11,11 @@ shapes: [finger_0, finger_1]
 # A finger relates to particles closer than this to its surface; with 0.15 m half-width fingers it is
 # the original rule (within 0.3 m of the finger's axis in the horizontal plane).
 contact_radius: 0.15
+# Sampled per rollout and fed to the model, scaled by their ranges: name -> [low, high].
+physical_params:
+  cluster_stiffness: [0.3, 0.7]
+  cluster_plastic_threshold: [1.0e-5, 5.0e-4]
+  cluster_plastic_creep: [0.1, 0.3]
 boundary: {lower: [null, 0.0, null], upper: [null, null, null]}
 finger: {half_extents: [0.15, 0.8, 0.15], height: 0.6, rest_distance: 1.8}
 randomization:

@@ -1,4 +1,15 @@
-# DPI-Net. The parts the graph builder reads; the network itself lands with the model issue.
+# DPI-Net (Li et al. 2019): the paper's sizes.
+_target_: dpi.model.DPINet
+_partial_: true              # the task adds env and statistics
 name: dpi
 hierarchy: true              # roots for the objects the env marks as hierarchical
 roots: ${env.roots}          # roots per hierarchical object (the paper's ablation varies it)
+features: relative           # relative (translation invariant) or original (absolute, as the paper)
+propagation_steps: 2         # L of the LeafToLeaf and RootToRoot stages
+particle_hidden: 200
+relation_hidden: 300
+effect: 200
+heads: material              # material: a motion predictor per material; unified: one for all
+relations: radius            # particle relations: radius (rebuilt each step), complete, static (HRN)
+hierarchy_all: false         # roots for every object, not only those the env marks
+max_particles: null          # refuse larger scenes (for the complete graph)

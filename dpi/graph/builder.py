@@ -6,8 +6,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from dpi.errors import UserError
-from dpi.graph.data import NodeType, ParticleGraph, RelationType
+from dpi.errors import ConfigError, UserError
+from dpi.graph.data import FIRST_SHAPE_KIND, ROOT_KIND, NodeType, ParticleGraph, RelationType
 from dpi.graph.hierarchy import object_roots
 from dpi.graph.neighbors import radius_pairs
 from dpi.graph.shapes import contact_pairs
@@ -26,6 +26,7 @@ class RolloutStructure:
     root_index: torch.Tensor       # (2, E_root) relations among leaves and roots, node numbering
     root_type: torch.Tensor        # (E_root,) long
     rigid_object: torch.Tensor     # (objects,) bool
+    within_object: torch.Tensor | None = None  # (2, E_static): fixed within-object pairs (relations="static")
 
     @property
     def num_particles(self) -> int:
@@ -57,17 +58,29 @@ class FrameState:
     rest_velocities: torch.Tensor | None = None  # (N, H + 1, 3)
 
 
+RELATIONS = ("radius", "complete", "static")
+
+
 class GraphBuilder:
     """Builds ParticleGraphs for one scene.
 
     `structure()` fixes a rollout's objects and roots (from its first frame); `relations()` rebuilds
     the radius and contact relations from current positions; `graph()` assembles a sample.
+
+    `relations` picks the particle-particle relations: `radius` (DPI-Net: pairs within the neighbour
+    radius, every step), `complete` (interaction networks: all pairs; scenes up to `max_particles`),
+    `static` (HRN-style: pairs within an object fixed from the first frame, radius pairs between objects).
     """
 
-    def __init__(self, scene: Scene, neighbor_backend: str = "kdtree", seed: int = 0):
+    def __init__(self, scene: Scene, neighbor_backend: str = "kdtree", seed: int = 0, relations: str = "radius",
+                 max_particles: int | None = None):
+        if relations not in RELATIONS:
+            raise ConfigError(f"model.relations: expected one of {', '.join(RELATIONS)}, got {relations!r}")
         self.scene = scene
         self.neighbor_backend = neighbor_backend
         self.seed = seed
+        self.relations_mode = relations
+        self.max_particles = max_particles
 
     def structure(self, positions0: np.ndarray, material: np.ndarray, instance: np.ndarray, clusters: np.ndarray,
                   half_extents: np.ndarray | None, where: str = "rollout") -> RolloutStructure:
@@ -96,10 +109,16 @@ class GraphBuilder:
         )
         structure.root_index, structure.root_type = _root_relations(structure.root_of, structure.root_object,
                                                                    len(material) + num_shapes)
+        if self.relations_mode == "static":
+            pairs = radius_pairs(positions0, self.scene.neighbor_radius, self.neighbor_backend)
+            structure.within_object = pairs[:, structure.instance[pairs[0]] == structure.instance[pairs[1]]]
         return structure
 
     def _check_objects(self, material, instance, half_extents, where: str) -> None:
         objects = self.scene.objects
+        if self.max_particles is not None and len(material) > self.max_particles:
+            raise ConfigError(f"model.max_particles: {where} has {len(material)} particles; the complete graph "
+                              f"({len(material)}^2 relations) is limited to {self.max_particles}")
         if instance.size and instance.max() >= len(objects):
             raise UserError(f"{where}: instance: object id {instance.max()} but env.objects lists {len(objects)}")
         for index, obj in enumerate(objects):
@@ -114,12 +133,12 @@ class GraphBuilder:
     def relations(self, structure: RolloutStructure, positions: torch.Tensor, shape_positions: torch.Tensor,
                   shape_quats: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """All relations of a sample, sorted by type. Shapes: -> edge_index (2, E), relation_type (E,)."""
-        leaf = radius_pairs(positions, self.scene.neighbor_radius, self.neighbor_backend)
+        leaf = self._particle_pairs(structure, positions)
         sender_obj, receiver_obj = structure.instance[leaf[0]], structure.instance[leaf[1]]
         # A rigid object moves as one: relations inside it carry nothing (the hierarchy gathers it).
         leaf = leaf[:, ~((sender_obj == receiver_obj) & structure.rigid_object[receiver_obj])]
-        particle, shape = contact_pairs(positions, shape_positions, shape_quats, structure.half_extents,
-                                        self.scene.contact_radius)
+        radius = float("inf") if self.relations_mode == "complete" else self.scene.contact_radius
+        particle, shape = contact_pairs(positions, shape_positions, shape_quats, structure.half_extents, radius)
         contact = torch.stack([shape + structure.num_particles, particle])
         edge_index = torch.cat([leaf, contact, structure.root_index], dim=1)
         relation_type = torch.cat([
@@ -128,6 +147,17 @@ class GraphBuilder:
             structure.root_type,
         ])
         return edge_index, relation_type
+
+    def _particle_pairs(self, structure: RolloutStructure, positions: torch.Tensor) -> torch.Tensor:
+        """Shapes: -> (2, E) sender, receiver."""
+        if self.relations_mode == "complete":
+            n = structure.num_particles
+            return torch.stack(torch.meshgrid(torch.arange(n), torch.arange(n), indexing="xy")).reshape(2, -1)
+        pairs = radius_pairs(positions, self.scene.neighbor_radius, self.neighbor_backend)
+        if self.relations_mode == "static":
+            between = structure.instance[pairs[0]] != structure.instance[pairs[1]]
+            pairs = torch.cat([structure.within_object, pairs[:, between]], dim=1)
+        return pairs
 
     def graph(self, structure: RolloutStructure, state: FrameState, target: FrameState | None = None,
               **graph_attrs) -> ParticleGraph:
@@ -141,6 +171,8 @@ class GraphBuilder:
             relation_type=relation_type,
             node_type=torch.cat([torch.full((n,), NodeType.PARTICLE), torch.full((s,), NodeType.SHAPE),
                                  torch.full((r,), NodeType.ROOT)]).long(),
+            kind=torch.cat([structure.material, FIRST_SHAPE_KIND + torch.arange(s),
+                            torch.full((r,), ROOT_KIND)]).long(),
             material=torch.cat([structure.material, torch.full((s,), -1),
                                 structure.material.new_tensor([int(self.scene.objects[o].material)
                                                                for o in structure.root_object])]).long(),
@@ -164,6 +196,15 @@ class GraphBuilder:
             if s:
                 data.target_quat = self._shape_rows(structure, target.shape_quats)
         return data
+
+    def physical_params(self, attrs: dict, where: str = "rollout") -> torch.Tensor:
+        """The scene's per-rollout physical parameters scaled to [0, 1] by their ranges. Shapes: (1, P)."""
+        values = []
+        for name, low, high in self.scene.physical_params:
+            if name not in attrs:
+                raise UserError(f"{where}: attribute {name}: missing (env.physical_params lists it)")
+            values.append((float(attrs[name]) - low) / (high - low))
+        return torch.tensor([values], dtype=torch.float32).reshape(1, len(values))
 
     @staticmethod
     def _nodes(structure: RolloutStructure, particle_values: torch.Tensor, shape_values: torch.Tensor) -> torch.Tensor:

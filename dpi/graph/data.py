@@ -13,6 +13,11 @@ class NodeType(IntEnum):
     ROOT = 2
 
 
+# Node kinds (`kind`): a particle's material code, a root, or shape number s as FIRST_SHAPE_KIND + s.
+ROOT_KIND = 3
+FIRST_SHAPE_KIND = 4
+
+
 class RelationType(IntEnum):
     """Relation types, in the order stages use them (edges are sorted by type)."""
 
@@ -28,10 +33,11 @@ class ParticleGraph(Data):
 
     Shapes (n nodes, E relations, H history):
         edge_index (2, E) long, row 0 sender j, row 1 receiver i; relation_type (E,) long
-        node_type (n,) long; material (n,) long (-1 for shapes); object_index (n,) long, unique per
+        node_type (n,) long; kind (n,) long (material code, ROOT_KIND, FIRST_SHAPE_KIND + s);
+        material (n,) long (-1 for shapes); object_index (n,) long, unique per
         object within a graph and offset by `num_objects` when batched
         pos (n, 3), vel (n, H + 1, 3): positions at t and velocities at t-H..t (roots: member means)
-        target_pos (n, 3): positions at t + 1
+        target_pos (n, 3): positions at t + 1; params (1, P): physical parameters scaled to [0, 1]
         plastic scenes: rest_pos (n, 3), rest_vel (n, H + 1, 3), target_rest_pos (n, 3)
         scenes with shapes: quat (n, 4), target_quat (n, 4), half_extents (n, 3) (zero off shapes)
     """

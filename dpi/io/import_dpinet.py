@@ -156,22 +156,37 @@ def _rollout_dirs(split_dir: Path) -> list[Path]:
     return [split_dir / str(i) for i in ids]
 
 
+def _plan(cfg: DictConfig, src: Path) -> dict[str, list[Path]]:
+    """Output split -> source rollout dirs: each present split as it is, or as `regroup` says."""
+    if cfg.get("regroup"):
+        plan = {}
+        for split, group in cfg.regroup.items():
+            dirs = _rollout_dirs(src / group["from"])
+            wanted = list(group.rollouts)
+            if any(not 0 <= r < len(dirs) for r in wanted):
+                raise LayoutError(f"regroup.{split}.rollouts: {wanted} outside 0..{len(dirs) - 1} of {src / group['from']}")
+            plan[split] = [dirs[r] for r in wanted]
+        return plan
+    splits = [s for s in cfg.splits if (src / s).is_dir()]
+    if not splits:
+        raise LayoutError(f"src={src}: none of the split directories {list(cfg.splits)} exists")
+    return {split: _rollout_dirs(src / split) for split in splits}
+
+
 def run_import(cfg: DictConfig) -> dict[str, Any]:
     scene = Scene.from_config(cfg.env)
     src, out = Path(str(cfg.src)), Path(str(cfg.out))
     if not src.is_dir():
         raise LayoutError(f"src={src}: no such directory")
-    splits = [s for s in cfg.splits if (src / s).is_dir()]
-    if not splits:
-        raise LayoutError(f"src={src}: none of the split directories {list(cfg.splits)} exists")
+    plan = _plan(cfg, src)
     env_yaml = OmegaConf.to_yaml(cfg.env)
     summary: dict[str, Any] = {"env": scene.name, "rollouts": 0, "frames": 0, "particles": {}, "shapes": 0,
                                "files": []}
-    for split in splits:
+    for split, rollout_dirs in plan.items():
         path = out / scene.name / f"{split}.h5"
         with RolloutWriter(path, env=scene.name, dt=scene.dt, generator=f"flex via dpi.io.import_dpinet ({src})",
                            config=env_yaml) as writer:
-            for rollout_dir in tqdm(_rollout_dirs(src / split), desc=f"import {scene.name}/{split}", unit="rollout"):
+            for rollout_dir in tqdm(rollout_dirs, desc=f"import {scene.name}/{split}", unit="rollout"):
                 rollout = import_rollout(cfg.env, scene, rollout_dir)
                 writer.add(rollout)
                 _count(summary, rollout)

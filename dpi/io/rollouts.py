@@ -257,6 +257,9 @@ class RolloutFile:
         """Frames start..stop-1 of a (T, ...) dataset, without reading the rest."""
         return self._group_of(index)[name][start:stop]
 
+    def rollout_attrs(self, index: int) -> dict[str, Any]:
+        return dict(self._group_of(index).attrs)
+
     def has(self, index: int, name: str) -> bool:
         return name in self._group_of(index)
 

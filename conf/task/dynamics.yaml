@@ -1,0 +1,8 @@
+# One-step training on normalised next velocities (tasks/dynamics.py); the paper's optimiser settings.
+_target_: tasks.dynamics.DynamicsTask
+_partial_: true              # dpi.train adds env, model and the train statistics
+lr: 1.0e-4
+lr_factor: 0.8               # ReduceLROnPlateau on valid/loss
+lr_patience: 3
+velocity_noise: 0.0          # std (m/s) of random-walk input noise; folded into the velocity scale
+rollouts_per_validation: 1   # open-loop valid rollouts per validation epoch (valid/rollout_mse)

@@ -1,0 +1,120 @@
+"""DPI-Net: propagation stages composed from the scene description, then motion heads per material."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import torch
+from torch import nn
+
+from dpi.errors import ConfigError
+from dpi.graph.data import NodeType, ParticleGraph, RelationType
+from dpi.model.features import Featurizer
+from dpi.model.heads import Predictor, RigidHead
+from dpi.model.propagation import PropagationStage
+from dpi.scene import Material, Scene
+
+HEADS = ("material", "unified")
+
+
+@dataclass(frozen=True)
+class StageSpec:
+    name: str
+    relations: tuple[RelationType, ...]
+    receivers: str          # "particles", "roots" or "hierarchical" (particles of objects with roots)
+    steps: int
+
+
+def stage_specs(scene: Scene, propagation_steps: int) -> list[StageSpec]:
+    """LeafToLeaf (with shape contacts), then for scenes with roots LeafToRoot, RootToRoot, RootToLeaf."""
+    leaf = (RelationType.PARTICLE_PARTICLE,) + ((RelationType.SHAPE_PARTICLE,) if scene.num_shapes else ())
+    specs = [StageSpec("leaf_to_leaf", leaf, "particles", propagation_steps)]
+    if any(o.hierarchy for o in scene.objects):
+        specs += [StageSpec("leaf_to_root", (RelationType.LEAF_TO_ROOT,), "roots", 1),
+                  StageSpec("root_to_root", (RelationType.ROOT_TO_ROOT,), "roots", propagation_steps),
+                  StageSpec("root_to_leaf", (RelationType.ROOT_TO_LEAF,), "hierarchical", 1)]
+    return specs
+
+
+class DPINet(nn.Module):
+    """Predicts each particle's normalised velocity at t+1 from a ParticleGraph.
+
+    The baselines are settings of it: `relations="complete"`, one step and no hierarchy is an
+    interaction network; `hierarchy_all`, `relations="static"` and `heads="unified"` is HRN-style.
+
+    Shapes: forward(graph) -> (P, D) over the graph's particle nodes in node order; D = 6 in plastic
+    scenes ([rest, actual] velocities), else 3.
+    """
+
+    def __init__(self, env: Mapping[str, Any], stats: dict, roots: int, hierarchy: bool = True,
+                 features: str = "relative", propagation_steps: int = 2, particle_hidden: int = 200,
+                 relation_hidden: int = 300, effect: int = 200, heads: str = "material", velocity_noise: float = 0.0,
+                 relations: str = "radius", hierarchy_all: bool = False, max_particles: int | None = None,
+                 name: str = "dpi"):
+        super().__init__()
+        if heads not in HEADS:
+            raise ConfigError(f"model.heads: expected one of {', '.join(HEADS)}, got {heads!r}")
+        self.scene = Scene.from_config(env).with_hierarchy(int(roots), bool(hierarchy), bool(hierarchy_all))
+        # what the graph builder must build for this model
+        self.graph_settings = {"relations": relations, "max_particles": max_particles}
+        self.featurizer = Featurizer(self.scene, stats, features, velocity_noise)
+        self.effect = effect
+        self.specs = stage_specs(self.scene, propagation_steps)
+        f = self.featurizer
+        self.stages = nn.ModuleDict({
+            spec.name: PropagationStage(f.node_dim, f.relation_dim, spec.steps, particle_hidden, relation_hidden,
+                                        effect)
+            for spec in self.specs})
+        self.out_dim = 6 if self.scene.has_plastic else 3
+        self.heads = heads
+        materials = self.scene.materials
+        self.fluid_head = Predictor(effect, 3) if heads == "material" and Material.FLUID in materials else None
+        self.plastic_head = Predictor(effect, 6) if heads == "material" and Material.PLASTIC in materials else None
+        self.rigid_head = RigidHead(effect) if heads == "material" and Material.RIGID in materials else None
+        self.unified_head = Predictor(effect, self.out_dim) if heads == "unified" else None
+
+    @property
+    def normalizer(self):
+        return self.featurizer.normalizer
+
+    def effects(self, graph: ParticleGraph) -> torch.Tensor:
+        """Particle effects after all stages. Shapes: -> (n, effect)."""
+        attr, state = self.featurizer.nodes(graph)
+        x = torch.cat([attr, state], 1)
+        h = x.new_zeros(graph.num_nodes, self.effect)
+        for spec in self.specs:
+            selected = torch.isin(graph.relation_type,
+                                  torch.tensor([int(r) for r in spec.relations], device=x.device))
+            edge_index, relation_type = graph.edge_index[:, selected], graph.relation_type[selected]
+            relation_features = self.featurizer.relations(graph, attr, state, edge_index, relation_type)
+            h = self.stages[spec.name](h, x, edge_index, relation_features, self._receivers(graph, spec.receivers))
+        return h
+
+    def _receivers(self, graph: ParticleGraph, which: str) -> torch.Tensor:
+        if which == "particles":
+            return graph.node_type == NodeType.PARTICLE
+        if which == "roots":
+            return graph.node_type == NodeType.ROOT
+        leaves = graph.edge_index[1, graph.relation_type == RelationType.ROOT_TO_LEAF]
+        mask = torch.zeros(graph.num_nodes, dtype=torch.bool, device=graph.pos.device)
+        mask[leaves] = True
+        return mask
+
+    def forward(self, graph: ParticleGraph) -> torch.Tensor:
+        h = self.effects(graph)
+        particles = graph.node_type == NodeType.PARTICLE
+        h, material = h[particles], graph.material[particles]
+        if self.unified_head is not None:
+            return self.unified_head(h)
+        out = h.new_zeros(h.shape[0], self.out_dim)
+        if self.fluid_head is not None:
+            fluid = material == Material.FLUID
+            out[fluid, -3:] = self.fluid_head(h[fluid])
+        if self.plastic_head is not None:
+            plastic = material == Material.PLASTIC
+            out[plastic] = self.plastic_head(h[plastic])
+        if self.rigid_head is not None:
+            rigid = material == Material.RIGID
+            out[rigid, -3:] = self.rigid_head(h[rigid], graph.pos[particles][rigid],
+                                              graph.object_index[particles][rigid], self.normalizer, self.scene.dt)
+        return out

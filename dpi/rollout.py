@@ -1,0 +1,75 @@
+"""Open-loop rollouts of a model: graphs rebuilt from its own predictions each step."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import time
+
+import numpy as np
+import torch
+
+from dpi.graph.builder import FrameState, GraphBuilder
+from dpi.io.rollouts import Rollout, derive_velocities
+from dpi.model.motion import next_positions
+
+
+@dataclass
+class RolloutPrediction:
+    positions: np.ndarray                # (T, N, 3); frames 0..H are the ground truth
+    rest_positions: np.ndarray | None    # (T, N, 3) in plastic scenes
+
+
+@dataclass
+class StepTimer:
+    """Seconds spent building graphs and running the model, over `steps` steps with `relations` in all."""
+
+    graph_seconds: float = 0.0
+    model_seconds: float = 0.0
+    steps: int = 0
+    relations: int = 0
+
+
+@torch.no_grad()
+def rollout_model(model: torch.nn.Module, builder: GraphBuilder, rollout: Rollout, dt: float,
+                  where: str = "rollout", timer: StepTimer | None = None) -> RolloutPrediction:
+    """Predict frames H+1..T-1 from the first H+1 ground-truth frames; kinematic shapes follow the truth."""
+    was_training = model.training
+    model.eval()
+    timer = timer if timer is not None else StepTimer()
+    scene = builder.scene
+    h, plastic = scene.history, scene.has_plastic
+    structure = builder.structure(rollout.positions[0], rollout.material, rollout.instance, rollout.clusters,
+                                  rollout.shape_half_extents, where=where)
+    params = builder.physical_params(rollout.attrs, where=where)
+    shape_positions = torch.zeros(rollout.num_frames, 0, 3) if rollout.shape_positions is None \
+        else torch.from_numpy(rollout.shape_positions)
+    shape_quats = torch.zeros(rollout.num_frames, 0, 4) if rollout.shape_quats is None \
+        else torch.from_numpy(rollout.shape_quats)
+    shape_velocities = torch.from_numpy(derive_velocities(shape_positions.numpy(), dt))
+    positions = torch.from_numpy(rollout.positions).clone()
+    velocities = torch.from_numpy(rollout.particle_velocities(dt)[: h + 1]).clone()     # (H + 1, N, 3)
+    rest = rest_velocities = None
+    if plastic:
+        rest = torch.from_numpy(rollout.rest_positions).clone()
+        rest_velocities = torch.from_numpy(derive_velocities(rollout.rest_positions, dt)[: h + 1]).clone()
+    for t in range(h, rollout.num_frames - 1):
+        state = FrameState(
+            positions=positions[t], velocities=velocities.transpose(0, 1), shape_positions=shape_positions[t],
+            shape_velocities=shape_velocities[t - h:t + 1].transpose(0, 1), shape_quats=shape_quats[t],
+            rest_positions=None if rest is None else rest[t],
+            rest_velocities=None if rest is None else rest_velocities.transpose(0, 1))
+        started = time.perf_counter()
+        graph = builder.graph(structure, state, params=params)
+        built = time.perf_counter()
+        actual, rest_next = next_positions(graph, model(graph), model.normalizer, dt, plastic)
+        timer.graph_seconds += built - started
+        timer.model_seconds += time.perf_counter() - built
+        timer.steps += 1
+        timer.relations += graph.edge_index.shape[1]
+        positions[t + 1] = actual
+        velocities = torch.cat([velocities[1:], ((actual - positions[t]) / dt)[None]])
+        if plastic:
+            rest[t + 1] = rest_next
+            rest_velocities = torch.cat([rest_velocities[1:], ((rest_next - rest[t]) / dt)[None]])
+    model.train(was_training)
+    return RolloutPrediction(positions.numpy(), None if rest is None else rest.numpy())

@@ -1,0 +1,86 @@
+"""DynamicsTask: one-step training of a dynamics model, with open-loop rollouts at validation."""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import lightning.pytorch as pl
+import numpy as np
+import torch
+from hydra.utils import instantiate
+from torch_geometric.utils import scatter
+
+from dpi.graph.data import NodeType, ParticleGraph, RelationType
+from dpi.metrics import rollout_metrics
+from dpi.model.motion import velocity_targets
+from dpi.rollout import rollout_model
+
+
+def add_input_noise(graph: ParticleGraph, std: float, dt: float) -> ParticleGraph:
+    """Random-walk noise on the particles' velocity history (std `std` at the last frame), carried into
+    their positions at t, as in GNS; targets then point from the noisy to the true next position."""
+    particles = graph.node_type == NodeType.PARTICLE
+    frames = graph.vel.shape[1]
+    walk = (torch.randn_like(graph.vel[particles]) * (std / math.sqrt(frames))).cumsum(1)
+    graph.vel = graph.vel.index_put((particles,), graph.vel[particles] + walk)
+    graph.pos = graph.pos.index_put((particles,), graph.pos[particles] + walk[:, -1] * dt)
+    leaf_to_root = graph.edge_index[:, graph.relation_type == RelationType.LEAF_TO_ROOT]
+    if leaf_to_root.shape[1]:  # roots sit at their (now noisy) particles' mean
+        leaf, root = leaf_to_root
+        for key in ("pos", "vel"):
+            values = graph[key]
+            means = scatter(values[leaf], root, 0, reduce="mean", dim_size=graph.num_nodes)
+            roots = graph.node_type == NodeType.ROOT
+            graph[key] = values.index_put((roots,), means[roots])
+    return graph
+
+
+class DynamicsTask(pl.LightningModule):
+    """Trains `model` (a config with `_target_`) on normalised next velocities.
+
+    `env`, `model` and `stats` are plain dicts saved as hyperparameters, so a checkpoint rebuilds
+    its model with `DynamicsTask.load_from_checkpoint(path)`.
+    """
+
+    def __init__(self, env: dict, model: dict, stats: dict, lr: float = 1e-4, lr_factor: float = 0.8,
+                 lr_patience: int = 3, velocity_noise: float = 0.0, rollouts_per_validation: int = 1):
+        super().__init__()
+        self.save_hyperparameters()
+        self.model = instantiate({**model, "_partial_": False}, env=env, stats=stats, velocity_noise=velocity_noise)
+        self.scene = self.model.scene
+
+    def forward(self, graph: ParticleGraph) -> torch.Tensor:
+        return self.model(graph)
+
+    def loss(self, graph: ParticleGraph) -> torch.Tensor:
+        target = velocity_targets(graph, self.model.normalizer, self.scene.dt, self.scene.has_plastic)
+        return torch.nn.functional.mse_loss(self.model(graph), target)
+
+    def training_step(self, batch: ParticleGraph, batch_index: int) -> torch.Tensor:
+        if self.hparams.velocity_noise > 0:
+            batch = add_input_noise(batch, self.hparams.velocity_noise, self.scene.dt)
+        loss = self.loss(batch)
+        self.log("train/loss", loss, batch_size=batch.num_graphs, prog_bar=True)
+        return loss
+
+    def validation_step(self, batch: ParticleGraph, batch_index: int) -> None:
+        self.log("valid/loss", self.loss(batch), batch_size=batch.num_graphs, prog_bar=True)
+
+    def on_validation_epoch_end(self) -> None:
+        datamodule = getattr(self.trainer, "datamodule", None)
+        count = self.hparams.rollouts_per_validation
+        if datamodule is None or count <= 0 or self.trainer.sanity_checking:
+            return
+        valid = datamodule.rollouts["valid"]
+        errors = []
+        for index in range(min(count, len(valid))):
+            rollout = valid.rollout(index)
+            predicted = rollout_model(self.model, datamodule.builder, rollout, self.scene.dt)
+            errors.append(rollout_metrics(predicted.positions, rollout.positions, rollout.material)["rollout_mse"])
+        self.log("valid/rollout_mse", float(np.mean(errors)), prog_bar=True)
+
+    def configure_optimizers(self) -> dict[str, Any]:
+        optimizer = torch.optim.Adam(self.parameters(), lr=self.hparams.lr, betas=(0.9, 0.999))
+        scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, mode="min", factor=self.hparams.lr_factor,
+                                                               patience=self.hparams.lr_patience)
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "monitor": "valid/loss"}}

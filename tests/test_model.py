@@ -1,0 +1,178 @@
+import numpy as np
+import pytest
+import torch
+from omegaconf import OmegaConf
+from torch_geometric.data import Batch
+
+from dpi.graph.builder import FrameState, GraphBuilder
+from dpi.graph.data import NodeType
+from dpi.io.rollouts import RolloutFile, RolloutSet, derive_velocities
+from dpi.io.stats import load_or_compute_stats
+from dpi.metrics import rollout_metrics
+from dpi.model import DPINet
+from dpi.model.motion import next_positions, velocity_targets
+from dpi.model.original import load_original_checkpoint, read_original_stats
+from dpi.rollout import rollout_model
+from datamodules.rollouts import RolloutSamples
+from tests.conftest import ENVS, compose_config, needs_reference, reference_dir
+
+CHECKPOINT = "checkpoints/FluidFall_net_epoch_12_iter_180000.pth"
+TINY = {"particle_hidden": 16, "relation_hidden": 16, "effect": 16}
+
+
+def env_of(env):
+    return OmegaConf.to_container(compose_config("train", [f"env={env}"]).env, resolve=True)
+
+
+def tiny_model(env, data, **args):
+    stats = load_or_compute_stats(RolloutSet([data / env / "train.h5"]))
+    torch.manual_seed(0)
+    cfg_env = env_of(env)
+    return DPINet(cfg_env, stats, roots=cfg_env["roots"], **{**TINY, **args})
+
+
+def samples_for(model, data, env):
+    return RolloutSamples(RolloutSet([data / env / "valid.h5"]), GraphBuilder(model.scene, **model.graph_settings))
+
+
+def reference_forward(sd, pos, vel, stats):
+    """The original FluidFall model, written out from the README's description of its wiring."""
+    norm = lambda x, s: (x - torch.tensor(s["mean"], dtype=torch.float32)) / torch.tensor(s["std"], dtype=torch.float32)
+    state = torch.cat([norm(pos, stats["position"]), norm(vel, stats["velocity"])], 1)
+    n = len(pos)
+    attr = torch.cat([torch.ones(n, 1), torch.zeros(n, 6)], 1)
+    gaps = pos[:, None] - pos[None]
+    receiver, sender = torch.nonzero((gaps * gaps).sum(-1) < 0.08 ** 2, as_tuple=True)
+    lin = lambda x, name: x @ sd[name + ".weight"].T + sd[name + ".bias"]
+    code = torch.cat([attr, state], 1)
+    for layer in (0, 2):
+        code = torch.relu(lin(code, f"particle_encoder_list.0.model.{layer}"))
+    rel = torch.cat([attr[receiver], attr[sender], state[receiver], state[sender], torch.zeros(len(receiver), 1)], 1)
+    for layer in (0, 2, 4):
+        rel = torch.relu(lin(rel, f"relation_encoder_list.0.model.{layer}"))
+    h = torch.zeros(n, 200)
+    for _ in range(2):
+        effect = torch.relu(lin(torch.cat([rel, h[receiver], h[sender]], 1), "relation_propagator_list.0.linear"))
+        total = torch.zeros(n, 200).index_add_(0, receiver, effect)
+        h = torch.relu(lin(torch.cat([code, total], 1), "particle_propagator_list.0.linear") + h)
+    out = torch.relu(lin(h, "fluid_particle_predictor.linear_0"))
+    out = torch.relu(lin(out, "fluid_particle_predictor.linear_1"))
+    return lin(out, "fluid_particle_predictor.linear_2")
+
+
+def original_model():
+    stats = read_original_stats(reference_dir() / "data_FluidFall" / "stat.h5")
+    model = load_original_checkpoint(reference_dir() / CHECKPOINT, env_of("fluidfall"), stats, roots=0)
+    return model, stats
+
+
+@needs_reference
+def test_reference_checkpoint_one_step_matches_an_independent_forward_pass(imported_data):
+    model, stats = original_model()
+    state_dict = torch.load(reference_dir() / CHECKPOINT, map_location="cpu", weights_only=True)
+    samples = samples_for(model, imported_data, "fluidfall")
+    for item in (0, 50, 119):
+        graph = samples[item]
+        with torch.no_grad():
+            ours = model(graph)
+            theirs = reference_forward(state_dict, graph.pos, graph.vel[:, -1], stats)
+        torch.testing.assert_close(ours, theirs, rtol=1e-4, atol=1e-4)
+        assert ours.abs().max() > 0.1
+
+
+@needs_reference
+def test_reference_checkpoint_reproduces_the_original_rollout(imported_data):
+    model, _ = original_model()
+    with RolloutFile(imported_data / "fluidfall" / "valid.h5") as f:
+        rollout = f.rollout(0)
+    predicted = rollout_model(model, GraphBuilder(model.scene), rollout, 1 / 60)
+    metrics = rollout_metrics(predicted.positions, rollout.positions, rollout.material)
+    # the original implementation on this rollout (reference README)
+    assert metrics["mse_step_1"] == pytest.approx(4.222e-08, rel=0.01)
+    assert metrics["mse_step_10"] == pytest.approx(1.050e-05, rel=0.02)
+    assert metrics["mse_step_120"] == pytest.approx(1.197e-03, rel=0.05)
+    assert metrics["rollout_mse"] == pytest.approx(4.8269e-04, rel=0.05)
+
+
+def state_of(graph, n, s):
+    return FrameState(positions=graph.pos[:n], velocities=graph.vel[:n], shape_positions=graph.pos[n:n + s],
+                      shape_velocities=graph.vel[n:n + s], shape_quats=graph.quat[n:n + s] if s else torch.zeros(0, 4))
+
+
+@pytest.mark.parametrize("features", ["relative", "original"])
+def test_particle_outputs_are_permutation_equivariant(features, imported_data):
+    model = tiny_model("fluidshake", imported_data, features=features).eval()
+    samples = samples_for(model, imported_data, "fluidshake")
+    graph = samples[60]
+    n = int((graph.node_type == NodeType.PARTICLE).sum())
+    structure = samples.structure(0)
+    permutation = torch.randperm(n, generator=torch.Generator().manual_seed(3))
+    state = state_of(graph, n, 5)
+    permuted = FrameState(positions=state.positions[permutation], velocities=state.velocities[permutation],
+                          shape_positions=state.shape_positions, shape_velocities=state.shape_velocities,
+                          shape_quats=state.shape_quats)
+    builder = samples.builder
+    permuted_structure = builder.structure(graph.pos[:n][permutation].numpy(), structure.material[permutation].numpy(),
+                                           structure.instance[permutation].numpy(), structure.root_of[permutation].numpy(),
+                                           structure.half_extents.numpy())
+    with torch.no_grad():
+        out = model(builder.graph(structure, state))
+        out_permuted = model(builder.graph(permuted_structure, permuted))
+    torch.testing.assert_close(out_permuted, out[permutation], rtol=1e-4, atol=1e-5)
+
+
+def test_rigid_outputs_are_exact_rigid_motions(imported_data):
+    model = tiny_model("boxbath", imported_data).eval()
+    with torch.no_grad():  # make the predicted rotation large
+        model.rigid_head.predictor.linear_2.bias.copy_(torch.tensor([0.3, -0.2, 0.5, 0.0, 1.0, 2.0, -1.0]))
+    graph = samples_for(model, imported_data, "boxbath")[70]
+    with torch.no_grad():
+        moved, _ = next_positions(graph, model(graph), model.normalizer, 1 / 60, False)
+    before, after = graph.pos[:64].double(), moved[:64].double()
+    distances = lambda p: torch.cdist(p, p, compute_mode="donot_use_mm_for_euclid_dist")
+    torch.testing.assert_close(distances(after), distances(before), atol=2e-6, rtol=0)
+    a, b = before - before.mean(0), after - after.mean(0)
+    u, _, vt = torch.linalg.svd(a.T @ b)
+    rotation = (u @ vt).T
+    torch.testing.assert_close(rotation @ rotation.T, torch.eye(3, dtype=torch.float64), atol=1e-9, rtol=0)
+    torch.testing.assert_close(a @ rotation.T, b, atol=2e-6, rtol=0)
+    assert torch.linalg.det(rotation) > 0 and (rotation - torch.eye(3, dtype=torch.float64)).abs().max() > 0.05
+
+
+@pytest.mark.parametrize("env", ENVS)
+def test_a_batch_of_three_gives_the_three_outputs(env, imported_data):
+    model = tiny_model(env, imported_data).eval()
+    samples = samples_for(model, imported_data, env)
+    graphs = [samples[i] for i in (2, len(samples) // 2, len(samples) - 3)]
+    with torch.no_grad():
+        alone = torch.cat([model(g) for g in graphs])
+        together = model(Batch.from_data_list(graphs))
+    torch.testing.assert_close(together, alone, rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("env", ["boxbath", "ricegrip", "fluidshake"])
+@pytest.mark.parametrize("features", ["relative", "original"])
+def test_every_parameter_gets_a_gradient(env, features, imported_data):
+    model = tiny_model(env, imported_data, features=features)
+    samples = samples_for(model, imported_data, env)
+    batch = Batch.from_data_list([samples[5], samples[len(samples) // 2]])
+    target = velocity_targets(batch, model.normalizer, 1 / 60, model.scene.has_plastic)
+    torch.nn.functional.mse_loss(model(batch), target).backward()
+    for name, parameter in model.named_parameters():
+        assert parameter.grad is not None and parameter.grad.abs().sum() > 0, name
+
+
+def test_overfitting_one_rollout_lowers_the_loss_100_fold(imported_data):
+    model = tiny_model("fluidfall", imported_data, effect=64, particle_hidden=64, relation_hidden=64)
+    samples = samples_for(model, imported_data, "fluidfall")
+    batch = Batch.from_data_list([samples[i] for i in (10, 40, 80)])
+    target = velocity_targets(batch, model.normalizer, 1 / 60, False)
+    optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
+    losses = []
+    for _ in range(400):
+        optimizer.zero_grad()
+        loss = torch.nn.functional.mse_loss(model(batch), target)
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    assert min(losses[-10:]) < losses[0] / 100, (losses[0], losses[-1])

@@ -1,0 +1,58 @@
+import json
+import subprocess
+import sys
+
+import pytest
+
+from dpi.errors import ConfigError
+from dpi.train import train
+from tests.conftest import ENVS, ROOT, compose_config
+
+TINY = ["model.particle_hidden=16", "model.relation_hidden=16", "model.effect=16"]
+FAST = ["debug=fast", "trainer.limit_train_batches=2", "trainer.limit_val_batches=1",
+        "task.rollouts_per_validation=0", "eval_rollouts=1"]
+LEARNED = [(model, env) for model in ("dpi", "dpi_nohier", "dpi_unified", "hrn") for env in ENVS] + [("in", "fluidfall")]
+
+
+def run_train(tmp_path, data, model, env, *extra):
+    overrides = [f"env={env}", f"model={model}", f"paths.data_dir={data}", *FAST, *extra]
+    if model != "constant_velocity":
+        overrides += TINY
+    return train(compose_config("train", overrides, tmp_path))
+
+
+@pytest.mark.parametrize("model, env", LEARNED)
+def test_every_model_trains_a_few_steps(model, env, imported_data, tmp_path):
+    result = run_train(tmp_path, imported_data, model, env)
+    assert result["train_steps"] == 2 and result["model"] == model and result["rollouts"] == 1
+    assert result["rollout_mse"] > 0 and result["model_ms_per_step"] > 0
+    run = tmp_path / "run"
+    assert (run / "checkpoints" / "last.ckpt").is_file() and (run / "checkpoints" / "best.ckpt").is_file()
+    assert "train/loss" in (run / "csv" / "metrics.csv").read_text()
+
+
+@pytest.mark.parametrize("env", ENVS)
+def test_constant_velocity_needs_no_training(env, imported_data, tmp_path):
+    result = run_train(tmp_path, imported_data, "constant_velocity", env)
+    assert result["train_steps"] == 0 and result["parameters"] == 0 and result["rollout_mse"] > 0
+
+
+def test_the_complete_graph_refuses_large_scenes(imported_data, tmp_path):
+    with pytest.raises(ConfigError, match="model.max_particles: .* has 1024 particles"):
+        run_train(tmp_path, imported_data, "in", "boxbath")
+
+
+def test_train_then_evaluate_through_the_cli(imported_data, tmp_path):
+    common = [f"paths.root_dir={tmp_path}", f"paths.data_dir={imported_data}"]
+    out = subprocess.run([sys.executable, "-m", "dpi.train", "env=ricegrip", *FAST, *TINY, *common],
+                         cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    trained = json.loads(out.strip().splitlines()[-1])
+    assert trained["env"] == "ricegrip" and trained["checkpoint"].endswith("best.ckpt")
+    out = subprocess.run([sys.executable, "-m", "dpi.evaluate", "env=ricegrip", f"ckpt={trained['checkpoint']}",
+                          "max_rollouts=1", *common], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    evaluated = json.loads(out.strip().splitlines()[-1])
+    assert evaluated["rollout_mse"] == pytest.approx(trained["rollout_mse"], rel=1e-5)
+    bad = subprocess.run([sys.executable, "-m", "dpi.evaluate", "env=boxbath", f"ckpt={trained['checkpoint']}",
+                          *common], cwd=ROOT, capture_output=True, text=True)
+    assert bad.returncode == 2
+    assert bad.stderr.strip().splitlines()[-1] == "error: env=boxbath: the checkpoint was trained on ricegrip"
