@@ -20,6 +20,7 @@ class PropagationStage(MessagePassing):
     Per stage, encoders run once: c_i = f_P(x_i) for receivers and c_ij = f_R(r_ij) for relations.
     Each of `steps` steps then computes effects e_ij = relu(W_R [c_ij, h_i, h_j]), sums them per
     receiver and updates h_i = relu(W_P [c_i, sum_j e_ij] + h_i). Nodes outside `receivers` keep h.
+    (The effect size must equal `effect`: the weights are split into per-input blocks.)
 
     Shapes: h (n, effect), x (n, node_dim), edge_index (2, E) (row 0 sender j, row 1 receiver i),
     relation_features (E, relation_dim), receivers (n,) bool -> (n, effect).
@@ -38,12 +39,26 @@ class PropagationStage(MessagePassing):
                 receivers: torch.Tensor) -> torch.Tensor:
         particle_code = self.particle_encoder(x[receivers])
         relation_code = self.relation_encoder(relation_features)
+        # W_R [c_ij, h_i, h_j] = W_c c_ij + W_i h_i + W_j h_j: the relation code's share is fixed over the
+        # steps, and the effects' shares are computed per node, then gathered per relation.
+        w_code, w_receiver, w_sender = self._split(self.relation_propagator, relation_code.shape[1])
+        relation_term = torch.addmm(self.relation_propagator.bias, relation_code, w_code.T)
+        w_particle, w_effect = self._split(self.particle_propagator, particle_code.shape[1])
+        particle_term = torch.addmm(self.particle_propagator.bias, particle_code, w_particle.T)
         for _ in range(self.steps):
-            aggregated = self.propagate(edge_index, h=h, relation_code=relation_code)
-            updated = torch.relu(self.particle_propagator(torch.cat([particle_code, aggregated[receivers]], 1))
-                                 + h[receivers])
+            aggregated = self.propagate(edge_index, relation_term=relation_term, receiver_term=h @ w_receiver.T,
+                                        sender_term=h @ w_sender.T)
+            updated = torch.relu(particle_term + aggregated[receivers] @ w_effect.T + h[receivers])
             h = h.index_put((receivers,), updated)
         return h
 
-    def message(self, h_i: torch.Tensor, h_j: torch.Tensor, relation_code: torch.Tensor) -> torch.Tensor:
-        return torch.relu(self.relation_propagator(torch.cat([relation_code, h_i, h_j], 1)))
+    @staticmethod
+    def _split(linear: nn.Linear, first: int) -> tuple[torch.Tensor, ...]:
+        """Column blocks of a Linear's weight: the first `first` inputs, then equal effect-sized blocks."""
+        weight = linear.weight
+        effect = linear.out_features
+        return (weight[:, :first],) + tuple(weight[:, i:i + effect] for i in range(first, weight.shape[1], effect))
+
+    def message(self, relation_term: torch.Tensor, receiver_term_i: torch.Tensor,
+                sender_term_j: torch.Tensor) -> torch.Tensor:
+        return torch.relu(relation_term + receiver_term_i + sender_term_j)
