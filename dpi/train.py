@@ -1,5 +1,6 @@
 """python -m dpi.train env=<env> [model=<model>] [...]: fit, checkpoint, roll out the valid split.
 
+Creates the env's rollout files first when there are none (see `ensure_data`).
 Prints the metrics JSON (also in <run dir>/metrics.json) as its last line.
 """
 from __future__ import annotations
@@ -14,7 +15,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from dpi.entry import finish, output_dir
-from dpi.errors import exit_on_user_error
+from dpi.errors import UserError, exit_on_user_error
 from dpi.evaluate import evaluate_split
 from dpi.scene import Scene
 
@@ -24,11 +25,34 @@ def _children(group: DictConfig | None) -> list:
     return [instantiate(child) for child in (group or {}).values() if child is not None]
 
 
+def ensure_data(cfg: DictConfig) -> None:
+    """Create the env's rollout files when there are none (from the reference FleX rollouts for now)."""
+    folder = Path(str(cfg.paths.data_dir)) / cfg.env.name
+    if any(folder.glob("train*.h5")) or any(folder.glob("valid*.h5")):
+        return
+    source = Path(str(cfg.reference_dir)) / f"data_{cfg.env.original_layout.name}"
+    if not (source / "valid").is_dir():
+        raise UserError(f"{folder}: no rollout files, and no reference FleX rollouts at {source} to import "
+                        f"(python -m dpi.io.import_dpinet src=<data_{cfg.env.original_layout.name}> "
+                        f"env={cfg.env.name} out={cfg.paths.data_dir})")
+    from dpi.io.import_dpinet import _rollout_dirs, run_import
+
+    count = len(_rollout_dirs(source / "valid"))
+    if count < 2:
+        raise UserError(f"{source}/valid: {count} rollout; a train and a valid split need 2")
+    regroup = {"train": {"from": "valid", "rollouts": list(range(count - 1))},
+               "valid": {"from": "valid", "rollouts": [count - 1]}}
+    print(f"no rollout files in {folder}: importing the reference FleX rollouts from {source}", flush=True)
+    run_import(OmegaConf.create({"env": OmegaConf.to_container(cfg.env, resolve=True), "src": str(source),
+                                 "out": str(cfg.paths.data_dir), "splits": [], "regroup": regroup}))
+
+
 def train(cfg: DictConfig) -> dict:
     Scene.from_config(cfg.env).with_hierarchy(int(cfg.model.roots), bool(cfg.model.hierarchy),
                                               bool(cfg.model.hierarchy_all))
     pl.seed_everything(int(cfg.seed), workers=True)
     torch.set_num_threads(int(cfg.threads))
+    ensure_data(cfg)
     datamodule = instantiate(cfg.datamodule)
     datamodule.setup("fit")
     env, model = OmegaConf.to_container(cfg.env, resolve=True), OmegaConf.to_container(cfg.model, resolve=True)

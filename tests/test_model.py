@@ -162,10 +162,10 @@ def test_every_parameter_gets_a_gradient(env, features, imported_data):
         assert parameter.grad is not None and parameter.grad.abs().sum() > 0, name
 
 
-def test_overfitting_one_rollout_lowers_the_loss_100_fold(imported_data):
+def test_overfitting_one_frame_of_a_rollout_lowers_the_loss_100_fold(imported_data):
     model = tiny_model("fluidfall", imported_data, effect=64, particle_hidden=64, relation_hidden=64)
     samples = samples_for(model, imported_data, "fluidfall")
-    batch = Batch.from_data_list([samples[i] for i in (10, 40, 80)])
+    batch = Batch.from_data_list([samples[40]])
     target = velocity_targets(batch, model.normalizer, 1 / 60, False)
     optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
     losses = []

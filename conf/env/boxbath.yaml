@@ -17,5 +17,6 @@ randomization:
   cube: {side: 4, spacing: 0.05, centre_x: [0.60, 1.05], centre_z: [0.08, 0.32]}
   fluid: {block: [8, 15, 8], spacing: 0.05}
 original_layout:
+  name: BoxBath                # the original release's env name (data_BoxBath)
   object_particles: [64, 960]
   scene_params: []

@@ -22,5 +22,6 @@ randomization:
   viscosity: [0.0, 0.0]
 # How the original per-frame layout stores this scene (for dpi.io.import_dpinet).
 original_layout:
+  name: FluidFall                # the original release's env name (data_FluidFall)
   object_particles: [64, 125]  # per object, in order; null = the remaining particles
   scene_params: []

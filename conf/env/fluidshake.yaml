@@ -25,5 +25,6 @@ randomization:
   shake_noise: [-0.15, 0.15]
   shake_spring: 0.1
 original_layout:
+  name: FluidShake                # the original release's env name (data_FluidShake)
   object_particles: [null]
   scene_params: [x, y, z, dim_x, dim_y, dim_z, box_width, box_depth]

@@ -29,6 +29,7 @@ randomization:
   grip_rate: 5.0             # the fingers follow sin(grip_rate * t)
   grips_per_object: 3
 original_layout:
+  name: RiceGrip                # the original release's env name (data_RiceGrip)
   object_particles: [null]
   # the file stores the plastic threshold times 1000
   scene_params: [x, y, z, cluster_stiffness, cluster_plastic_threshold_x1000, cluster_plastic_creep]
