@@ -16,6 +16,9 @@ defaults:
 seed: 0
 threads: 1                   # torch CPU threads; one thread per process is the robust choice on few cores
 eval_rollouts: null          # valid rollouts in the final evaluation (null: all)
-# Where <data_dir>/<env> has no rollout files yet: until the simulator lands, they are imported from
-# the original FleX rollouts here (train: all but the last rollout, valid: the last).
+# Where <data_dir>/<env> has no rollout files yet, dpi.train makes them first: `simulate` runs the
+# simulator for `bootstrap_rollouts` rollouts; `reference` imports the original FleX rollouts in
+# `reference_dir` (train: all but the last, valid: the last).
+bootstrap: simulate
+bootstrap_rollouts: 20
 reference_dir: ${paths.root_dir}/../shared/reference/dpi-net-flex

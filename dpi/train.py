@@ -26,15 +26,24 @@ def _children(group: DictConfig | None) -> list:
 
 
 def ensure_data(cfg: DictConfig) -> None:
-    """Create the env's rollout files when there are none (from the reference FleX rollouts for now)."""
+    """Create the env's rollout files when there are none: simulated, or imported from FleX."""
     folder = Path(str(cfg.paths.data_dir)) / cfg.env.name
     if any(folder.glob("train*.h5")) or any(folder.glob("valid*.h5")):
         return
+    if cfg.bootstrap == "simulate":
+        from dpi.generate import generate
+
+        print(f"no rollout files in {folder}: simulating {cfg.bootstrap_rollouts} rollouts", flush=True)
+        settings = OmegaConf.create({"n_rollouts": int(cfg.bootstrap_rollouts), "valid_fraction": 0.1, "workers": 1,
+                                     "shard": 0, "num_shards": 1, "particle_scale": 1.0, "backend": "numba"})
+        generate(OmegaConf.create({"env": OmegaConf.to_container(cfg.env, resolve=True), "seed": int(cfg.seed),
+                                   "paths": {"data_dir": str(cfg.paths.data_dir)}, "generate": settings}))
+        return
+    if cfg.bootstrap != "reference":
+        raise UserError(f"bootstrap: expected simulate or reference, got {cfg.bootstrap!r}")
     source = Path(str(cfg.reference_dir)) / f"data_{cfg.env.original_layout.name}"
     if not (source / "valid").is_dir():
-        raise UserError(f"{folder}: no rollout files, and no reference FleX rollouts at {source} to import "
-                        f"(python -m dpi.io.import_dpinet src=<data_{cfg.env.original_layout.name}> "
-                        f"env={cfg.env.name} out={cfg.paths.data_dir})")
+        raise UserError(f"reference_dir: no FleX rollouts at {source}")
     from dpi.io.import_dpinet import _rollout_dirs, run_import
 
     count = len(_rollout_dirs(source / "valid"))

@@ -5,6 +5,7 @@ import sys
 import pytest
 
 from dpi.errors import ConfigError
+from dpi.io.rollouts import RolloutFile
 from dpi.train import train
 from tests.conftest import ENVS, ROOT, compose_config
 
@@ -56,3 +57,20 @@ def test_train_then_evaluate_through_the_cli(imported_data, tmp_path):
                           *common], cwd=ROOT, capture_output=True, text=True)
     assert bad.returncode == 2
     assert bad.stderr.strip().splitlines()[-1] == "error: env=boxbath: the checkpoint was trained on ricegrip"
+
+
+@pytest.mark.parametrize("bootstrap, rollouts", [("simulate", 3), ("reference", 3)])
+def test_train_makes_data_when_there_is_none(bootstrap, rollouts, tmp_path):
+    if bootstrap == "reference":
+        from tests.conftest import reference_dir
+        if not reference_dir().is_dir():
+            pytest.skip("reference FleX data not found")
+        extra = [f"reference_dir={reference_dir()}"]
+    else:
+        extra = ["bootstrap_rollouts=3"]
+    result = run_train(tmp_path, tmp_path / "data", "dpi", "fluidfall", f"bootstrap={bootstrap}", *extra)
+    assert result["train_steps"] == 2
+    train = RolloutFile(tmp_path / "data" / "fluidfall" / "train.h5")
+    valid = RolloutFile(tmp_path / "data" / "fluidfall" / "valid.h5")
+    assert len(train) + len(valid) == rollouts and len(valid) == 1
+    assert ("dpi.generate" in train.attrs["generator"]) == (bootstrap == "simulate")

@@ -16,6 +16,12 @@ boundary: {lower: [0.0, 0.0, 0.0], upper: [1.25, null, 0.39]}
 randomization:
   cube: {side: 4, spacing: 0.05, centre_x: [0.60, 1.05], centre_z: [0.08, 0.32]}
   fluid: {block: [8, 15, 8], spacing: 0.05}
+simulator:
+  spacing: 0.05
+  iterations: 4
+  viscosity: 0.01
+  friction: 0.1
+  warmup_frames: 0
 original_layout:
   name: BoxBath                # the original release's env name (data_BoxBath)
   object_particles: [64, 960]

@@ -20,6 +20,14 @@ randomization:
   large_drop: {cube: 5, centre_low: [0.28, 0.15, 0.15], centre_high: [0.33, 0.70, 0.25]}
   spacing: 0.0275            # metres between particles in a drop (FleX's rest distance)
   viscosity: [0.0, 0.0]
+# Simulator settings (dpi.generate): FleX-like position-based fluids.
+simulator:
+  spacing: 0.0275            # rest distance (FleX's fluid rest distance in the reference rollouts)
+  iterations: 4
+  viscosity: 0.05            # XSPH: the paper's drops are viscous
+  cohesion: 0.15             # keeps the drops together (measured: final spread as FleX's within 10%)
+  friction: 0.1
+  warmup_frames: 5           # simulated before frame 0 (as the release did), so frame 0 already moves
 # How the original per-frame layout stores this scene (for dpi.io.import_dpinet).
 original_layout:
   name: FluidFall                # the original release's env name (data_FluidFall)

@@ -24,6 +24,12 @@ randomization:
   # Box velocity per frame: v += U(shake_noise) - shake_spring * x.
   shake_noise: [-0.15, 0.15]
   shake_spring: 0.1
+simulator:
+  spacing: 0.055
+  iterations: 4
+  viscosity: 0.01
+  friction: 0.05
+  warmup_frames: 0
 original_layout:
   name: FluidShake                # the original release's env name (data_FluidShake)
   object_particles: [null]

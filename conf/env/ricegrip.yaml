@@ -28,6 +28,14 @@ randomization:
   grip_gap: [0.7, 1.0]       # finger distance at the closest point
   grip_rate: 5.0             # the fingers follow sin(grip_rate * t)
   grips_per_object: 3
+simulator:
+  spacing: 0.09              # cuboid particle spacing (the reference rollouts' neighbour distance)
+  iterations: 4
+  viscosity: 0.0
+  friction: 0.3
+  warmup_frames: 0
+  cluster_spacing: 2         # shape-matching clusters centred every 2 particles, overlapping
+  cluster_radius: 2.5        # ... gathering particles within 2.5 spacings of their centre
 original_layout:
   name: RiceGrip                # the original release's env name (data_RiceGrip)
   object_particles: [null]

@@ -1,0 +1,32 @@
+"""BoxBath: a block of fluid flushes a rigid cube, placed at random, inside a walled bath."""
+from __future__ import annotations
+
+import numpy as np
+from omegaconf import DictConfig
+
+from dpi.graph.hierarchy import kmeans
+from dpi.io.rollouts import Rollout
+from dpi.sim.scenes.common import lattice, simulate, solver_for, uniform
+from dpi.sim.solver import ShapeGroups
+
+
+def simulate_rollout(env: DictConfig, rng: np.random.Generator, scale: float, backend: str) -> Rollout:
+    r = env.randomization
+    spacing = float(r.cube.spacing) / scale
+    side = int(round(r.cube.side * scale))
+    centre = np.array([uniform(rng, r.cube.centre_x), spacing * (side - 1) / 2 + spacing / 2, uniform(rng, r.cube.centre_z)])
+    cube = lattice((side,) * 3, spacing, centre - spacing * (side - 1) / 2)
+    block = [int(round(b * scale)) for b in r.fluid.block]
+    fluid = lattice(block, float(r.fluid.spacing) / scale, [spacing / 2] * 3)
+    x = np.concatenate([cube, fluid])
+    n_cube = len(cube)
+    groups = ShapeGroups()
+    groups.add(np.arange(n_cube), x, 1.0, rigid=True)
+    is_fluid = np.r_[np.zeros(n_cube, bool), np.ones(len(fluid), bool)]
+    solver = solver_for(env, is_fluid, is_fluid.astype(int), groups, scale, backend)
+    positions, _, _ = simulate(solver, x, int(env.frames), int(env.simulator.warmup_frames))
+    clusters = np.full(len(x), -1, np.int32)
+    clusters[:n_cube] = kmeans(positions[0, :n_cube], int(env.roots))
+    return Rollout(positions=positions, material=np.r_[np.ones(n_cube, np.int8), np.zeros(len(fluid), np.int8)],
+                   instance=is_fluid.astype(np.int32), clusters=clusters,
+                   attrs={"cube_x": float(centre[0]), "cube_z": float(centre[2])})

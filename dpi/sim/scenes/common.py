@@ -1,0 +1,54 @@
+"""What the scene scripts share: lattices of particles, the solver from the env, the frame loop."""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+from omegaconf import DictConfig
+
+from dpi.sim.solver import Boxes, ShapeGroups, Solver, SolverParams
+
+
+def lattice(dims, spacing: float, origin) -> np.ndarray:
+    """Points of a dims[0] x dims[1] x dims[2] grid. Shapes: -> (prod(dims), 3)."""
+    axes = [np.arange(int(d)) * spacing for d in dims]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3) + np.asarray(origin, float)
+
+
+def solver_for(env: DictConfig, fluid, body, groups: ShapeGroups | None, scale: float, backend: str) -> Solver:
+    sim = env.simulator
+    params = SolverParams(dt=float(env.dt), iterations=int(sim.iterations), spacing=float(sim.spacing) / scale,
+                          viscosity=float(sim.viscosity), friction=float(sim.friction),
+                          cohesion=float(sim.get("cohesion", 0.0)))
+    lower = [np.nan if f is None else float(f) for f in env.boundary.lower]
+    upper = [np.nan if f is None else float(f) for f in env.boundary.upper]
+    return Solver(params, fluid, body, groups, lower=lower, upper=upper, backend=backend)
+
+
+def simulate(solver: Solver, x: np.ndarray, frames: int, warmup: int,
+             boxes_at: Callable[[int], Boxes] = lambda t: Boxes.none(), record_rest: bool = False):
+    """Run `warmup` frames, then record `frames` frames (frame t's boxes from `boxes_at(t)`).
+
+    -> positions (T, N, 3) float32, rest (T, N, 3) float32 or None, and the velocity of frame 0,
+    (p_0 - p_-1) / dt from the last warm-up frame (zero without warm-up), (N, 3) float32.
+    """
+    v = np.zeros_like(x)
+    previous = x
+    for t in range(-warmup, 0):
+        previous = x
+        x, v = solver.step(x, v, boxes_at(t), boxes_at(t))
+    first_velocity = ((x - previous) / solver.params.dt).astype(np.float32)
+    positions = np.zeros((frames,) + x.shape, np.float32)
+    rest = np.zeros_like(positions) if record_rest else None
+    for t in range(frames):
+        positions[t] = x
+        if record_rest:
+            rest[t] = solver.rest_positions(len(x)) if t else x
+        if t + 1 < frames:
+            x, v = solver.step(x, v, boxes_at(t), boxes_at(t + 1))
+    return positions, rest, first_velocity
+
+
+def uniform(rng: np.random.Generator, bounds) -> float:
+    low, high = bounds
+    return float(rng.uniform(low, high))

@@ -1,0 +1,73 @@
+"""RiceGrip: two box fingers close on an elasto-plastic cuboid and reopen; the dent stays."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from omegaconf import DictConfig
+
+from dpi.graph.hierarchy import kmeans
+from dpi.io.rollouts import Rollout
+from dpi.sim.scenes.common import lattice, simulate, solver_for, uniform
+from dpi.sim.solver import Boxes, ShapeGroups
+
+
+def soft_clusters(x: np.ndarray, dims, spacing: float, every: int, radius: float) -> list[np.ndarray]:
+    """Overlapping clusters: centres on every `every`-th lattice point, members within `radius` of them."""
+    centres = lattice([math.ceil(d / every) for d in dims], spacing * every, x.min(0))
+    clusters = []
+    for centre in centres:
+        members = np.nonzero(((x - centre) ** 2).sum(1) < radius**2)[0]
+        if len(members) >= 4:
+            clusters.append(members)
+    return clusters
+
+
+def finger_poses(env: DictConfig, offset: float, angle: float, gap: float, frames: int):
+    """Finger centres (T, 2, 3) and quats (2, 4): placed across the grip point, closing to `gap` as
+    sin(rate t) rises, reopening as it falls."""
+    f = env.finger
+    x, z = offset * math.cos(angle), offset * math.sin(angle)
+    distance = max(math.hypot(x, z), 1e-6)
+    across = np.array([z, -x]) / distance            # from the grip point to finger 0
+    half = float(f.rest_distance) / 2
+    travel = (float(f.rest_distance) - gap) / 2
+    yaw = math.atan2(x, z) if abs(z) > 1e-9 else math.pi / 2
+    quat = np.array([0.0, math.sin(yaw / 2), 0.0, math.cos(yaw / 2)])
+    centres = np.zeros((frames, 2, 3))
+    for t in range(frames):
+        closing = math.sin(float(env.randomization.grip_rate) * max(t, 0) * float(env.dt)) * travel
+        for k, sign in enumerate((1.0, -1.0)):
+            planar = np.array([x, z]) + sign * across * (half - closing)
+            centres[t, k] = [planar[0], float(f.height), planar[1]]
+    return centres, np.tile(quat, (2, 1))
+
+
+def simulate_rollout(env: DictConfig, rng: np.random.Generator, scale: float, backend: str) -> Rollout:
+    r, sim = env.randomization, env.simulator
+    spacing = float(sim.spacing) / scale
+    dims = [int(round(rng.integers(r.dims[0], r.dims[1] + 1) * scale)) for _ in range(3)]
+    x = lattice(dims, spacing, [-(dims[0] - 1) * spacing / 2, spacing / 2, -(dims[2] - 1) * spacing / 2])
+    params = {name: uniform(rng, r[name]) for name in ("cluster_stiffness", "cluster_plastic_threshold",
+                                                      "cluster_plastic_creep")}
+    groups = ShapeGroups()
+    for members in soft_clusters(x, dims, spacing, int(sim.cluster_spacing), float(sim.cluster_radius) * spacing):
+        groups.add(members, x, params["cluster_stiffness"], rigid=False,
+                   threshold=params["cluster_plastic_threshold"], creep=params["cluster_plastic_creep"])
+    offset, angle, gap = uniform(rng, r.grip_offset), uniform(rng, (0.0, 2 * math.pi)), uniform(rng, r.grip_gap)
+    frames = int(env.frames)
+    centres, quats = finger_poses(env, offset, angle, gap, frames)
+    half_extents = np.tile(np.asarray(env.finger.half_extents, float), (2, 1))
+
+    def boxes_at(t: int) -> Boxes:
+        return Boxes(centres[max(t, 0)], quats, half_extents)
+
+    solver = solver_for(env, np.zeros(len(x), bool), np.zeros(len(x)), groups, scale, backend)
+    positions, rest, _ = simulate(solver, x, frames, int(sim.warmup_frames), boxes_at, record_rest=True)
+    clusters = kmeans(positions[0], int(env.roots)).astype(np.int32)
+    return Rollout(positions=positions, rest_positions=rest, material=np.full(len(x), 2, np.int8),
+                   instance=np.zeros(len(x), np.int32), clusters=clusters,
+                   shape_positions=centres.astype(np.float32), shape_quats=np.tile(quats, (frames, 1, 1)).astype(np.float32),
+                   shape_half_extents=half_extents.astype(np.float32),
+                   attrs={**params, "dim_x": dims[0], "dim_y": dims[1], "dim_z": dims[2], "grip_offset": offset,
+                          "grip_angle": angle, "grip_gap": gap})

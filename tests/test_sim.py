@@ -1,0 +1,133 @@
+import numpy as np
+import pytest
+
+from dpi.sim import reference
+from dpi.sim.scenes import SCENES
+from dpi.sim.solver import Boxes, ShapeGroups, Solver, SolverParams
+from tests.conftest import compose_config
+
+
+def mixed_scene(backend):
+    """Fluid, a rigid cube, a soft body of two overlapping plastic clusters, a box sweeping in."""
+    s = 0.05
+    rng = np.random.default_rng(0)
+    axis = np.arange(6) * s + s / 2
+    fluid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), -1).reshape(-1, 3) + rng.normal(0, 0.003, (216, 3))
+    cube = np.stack(np.meshgrid(*(np.arange(3) * s,) * 3, indexing="ij"), -1).reshape(-1, 3) + [0.3, 0.35, 0.1]
+    soft = np.stack(np.meshgrid(*(np.arange(4) * s,) * 3, indexing="ij"), -1).reshape(-1, 3) + [0.1, 0.5, 0.1]
+    x = np.concatenate([cube, fluid, soft])
+    is_fluid = np.r_[np.zeros(27, bool), np.ones(216, bool), np.zeros(64, bool)]
+    body = np.r_[np.zeros(27, int), np.ones(216, int), np.full(64, 2)]
+    groups = ShapeGroups()
+    groups.add(np.arange(27), x, 1.0, rigid=True)
+    groups.add(np.arange(243, 275), x, 0.5, rigid=False, threshold=1e-4, creep=0.2)
+    groups.add(np.arange(260, 307), x, 0.5, rigid=False, threshold=1e-4, creep=0.2)
+    solver = Solver(SolverParams(spacing=s, cohesion=0.1), is_fluid, body, groups, lower=(0, 0, 0),
+                    upper=(0.6, np.nan, 0.4), backend=backend)
+    return solver, x
+
+
+def test_numba_and_numpy_steps_agree_over_ten_substeps():
+    boxes = [Boxes(np.array([[0.45, 0.1, 0.2]]), np.array([[0, np.sin(a), 0, np.cos(a)]]), np.array([[0.05, 0.1, 0.1]]))
+             for a in np.linspace(0.1, 0.2, 6)]
+    for b in boxes:
+        b.centres = b.centres - [0.02 * len(boxes), 0, 0]
+    out = {}
+    for backend in ("numba", "numpy"):
+        solver, x = mixed_scene(backend)
+        v = np.zeros_like(x)
+        for frame in range(5):  # 2 substeps each
+            x, v = solver.step(x, v, boxes[frame], boxes[frame + 1])
+        out[backend] = (x, v, solver.groups.rest.copy())
+    for a, b in zip(out["numba"], out["numpy"]):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-10)
+    assert np.abs(out["numba"][0] - mixed_scene("numba")[1]).max() > 0.01  # it did move
+
+
+def densities(positions, spacing):
+    solver = Solver(SolverParams(spacing=spacing), np.ones(len(positions), bool), np.zeros(len(positions)))
+    h = solver.params.kernel_radius
+    start, index = reference.neighbors(positions.astype(float), h)
+    receiver = np.repeat(np.arange(len(positions)), np.diff(start))
+    d2 = ((positions[receiver] - positions[index]) ** 2).sum(1)
+    rho = reference.poly6(0.0, h) + np.bincount(receiver, reference.poly6(d2, h), minlength=len(positions))
+    return rho / solver.rho0
+
+
+@pytest.fixture(scope="module")
+def rollouts():
+    out = {}
+    for env in ("fluidfall", "boxbath", "ricegrip"):
+        cfg = compose_config("train", [f"env={env}"])
+        out[env] = (cfg.env, SCENES[env].simulate_rollout(cfg.env, np.random.default_rng(7), 1.0, "numba"))
+    return out
+
+
+def test_rigid_cube_stays_rigid_to_float_precision(rollouts):
+    _, rollout = rollouts["boxbath"]
+    cube = rollout.positions[:, :64].astype(np.float64)
+    rest = cube[0] - cube[0].mean(0)
+    for frame in cube:
+        centred = frame - frame.mean(0)
+        u, _, vt = np.linalg.svd(rest.T @ centred)
+        rotation = (u @ vt).T
+        residual = np.abs(rest @ rotation.T - centred).max()
+        assert residual < 1e-5
+    assert np.abs(cube[-1] - cube[0]).max() > 0.05  # the fluid did push it
+
+
+@pytest.mark.parametrize("env", ["fluidfall", "boxbath", "ricegrip"])
+def test_nothing_passes_through_the_floor_or_walls(env, rollouts):
+    """Particles keep one collision distance (half the spacing) from the faces; none gets closer to a
+    face than that by more than the collision distance, i.e. none crosses the face."""
+    cfg, rollout = rollouts[env]
+    for axis, (low, high) in enumerate(zip(cfg.boundary.lower, cfg.boundary.upper)):
+        if low is not None:
+            assert rollout.positions[..., axis].min() > low
+        if high is not None:
+            assert rollout.positions[..., axis].max() < high
+    assert np.isfinite(rollout.positions).all()
+
+
+def test_fluid_density_stays_bounded_after_settling(rollouts):
+    cfg, rollout = rollouts["boxbath"]
+    fluid = rollout.material == 0
+    for frame in (100, 150):
+        assert densities(rollout.positions[frame][fluid], float(cfg.simulator.spacing)).max() < 1.1
+
+
+def test_energy_does_not_grow_without_input(rollouts):
+    cfg, rollout = rollouts["fluidfall"]
+    p = rollout.positions.astype(np.float64)
+    v = np.gradient(p, float(cfg.dt), axis=0)
+    energy = 0.5 * (v**2).sum((1, 2)) + 9.8 * p[..., 1].sum(1)
+    # velocities here are finite differences of stored positions: allow their noise, 0.1% of the start
+    assert (np.diff(energy) < 1e-3 * energy[0]).all()
+    assert energy[-1] < 0.9 * energy[0]
+
+
+def test_the_grip_leaves_a_dent(rollouts):
+    cfg, rollout = rollouts["ricegrip"]
+    angle, offset = rollout.attrs["grip_angle"], rollout.attrs["grip_offset"]
+    across = np.array([np.sin(angle), 0.0, -np.cos(angle)])  # the fingers close along this direction
+    along = np.array([np.cos(angle), 0.0, np.sin(angle)])    # ... through the grip point offset * along
+
+    def width(frame):
+        """The object's extent between the fingers, within a finger's half width of their line."""
+        p = rollout.positions[frame]
+        return np.ptp(p[np.abs((p - offset * along) @ along) < 0.15] @ across)
+
+    fingers = rollout.shape_positions
+    gap = np.linalg.norm(fingers[:, 0] - fingers[:, 1], axis=1)
+    closest, last = int(gap.argmin()), rollout.num_frames - 1
+    assert gap[last] > gap[closest] + 0.3  # the fingers reopened
+    assert width(last) < width(0) - 0.1
+    assert np.abs(rollout.rest_positions[last] - rollout.rest_positions[0]).max() > 0.02
+
+
+def test_the_same_seed_gives_the_same_rollout():
+    cfg = compose_config("train", ["env=fluidshake"])
+    a = SCENES["fluidshake"].simulate_rollout(cfg.env, np.random.default_rng(3), 1.0, "numba")
+    b = SCENES["fluidshake"].simulate_rollout(cfg.env, np.random.default_rng(3), 1.0, "numba")
+    for name, value in a.arrays().items():
+        np.testing.assert_array_equal(value, getattr(b, name))
