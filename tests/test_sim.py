@@ -44,8 +44,10 @@ def test_numba_and_numpy_steps_agree_over_ten_substeps():
     assert np.abs(out["numba"][0] - mixed_scene("numba")[1]).max() > 0.01  # it did move
 
 
-def densities(positions, spacing):
-    solver = Solver(SolverParams(spacing=spacing), np.ones(len(positions), bool), np.zeros(len(positions)))
+def densities(positions, simulator):
+    """rho / rho0 of each particle, with the scene's rest density."""
+    params = SolverParams(spacing=float(simulator.spacing), fluid_spacing=simulator.get("fluid_spacing"))
+    solver = Solver(params, np.ones(len(positions), bool), np.zeros(len(positions)))
     h = solver.params.kernel_radius
     start, index = reference.neighbors(positions.astype(float), h)
     receiver = np.repeat(np.arange(len(positions)), np.diff(start))
@@ -93,7 +95,7 @@ def test_fluid_density_stays_bounded_after_settling(rollouts):
     cfg, rollout = rollouts["boxbath"]
     fluid = rollout.material == 0
     for frame in (100, 150):
-        assert densities(rollout.positions[frame][fluid], float(cfg.simulator.spacing)).max() < 1.1
+        assert densities(rollout.positions[frame][fluid], cfg.simulator).max() < 1.1
 
 
 def test_energy_does_not_grow_without_input(rollouts):

@@ -18,6 +18,7 @@ randomization:
   fluid: {block: [8, 15, 8], spacing: 0.05}
 simulator:
   spacing: 0.05
+  fluid_spacing: 0.04        # the fluid's rest distance: it settles denser than it was emitted, as in FleX
   iterations: 4
   viscosity: 0.01
   friction: 0.1

@@ -24,8 +24,9 @@ randomization:
 simulator:
   spacing: 0.0275            # rest distance (FleX's fluid rest distance in the reference rollouts)
   iterations: 4
-  viscosity: 0.05            # XSPH: the paper's drops are viscous
-  cohesion: 0.15             # keeps the drops together (measured: final spread as FleX's within 10%)
+  fluid_spacing: 0.03        # the fluid's rest distance (FleX's drops settle at about 0.03)
+  viscosity: 0.3             # XSPH: the paper's drops are viscous
+  cohesion: 0.1              # keeps the drops together (benchmarks/compare_flex.py)
   friction: 0.1
   warmup_frames: 5           # simulated before frame 0 (as the release did), so frame 0 already moves
 # How the original per-frame layout stores this scene (for dpi.io.import_dpinet).

@@ -26,6 +26,7 @@ randomization:
   shake_spring: 0.1
 simulator:
   spacing: 0.055
+  fluid_spacing: 0.04
   iterations: 4
   viscosity: 0.01
   friction: 0.05

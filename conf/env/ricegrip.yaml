@@ -29,8 +29,8 @@ randomization:
   grip_rate: 5.0             # the fingers follow sin(grip_rate * t)
   grips_per_object: 3
 simulator:
-  spacing: 0.09              # cuboid particle spacing (the reference rollouts' neighbour distance)
-  iterations: 4
+  spacing: 0.1               # cuboid particle spacing (sides of 8-10 particles, 0.1 m apart)
+  iterations: 8              # stiff enough clusters that the cuboid does not sag (FleX comparison)
   viscosity: 0.0
   friction: 0.3
   warmup_frames: 0

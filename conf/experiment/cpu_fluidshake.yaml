@@ -17,6 +17,7 @@ trainer:
   max_epochs: 1000
   max_time: "00:00:15:00"
   limit_val_batches: 25
+  val_check_interval: 0.25   # four validations (with a valid rollout) per epoch
 callbacks:
   model_checkpoint:
     monitor: valid/rollout_mse

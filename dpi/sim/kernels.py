@@ -21,16 +21,25 @@ def poly6(r2: float, h: float) -> float:
     if r2 >= h * h:
         return 0.0
     d = h * h - r2
-    return POLY6 * d * d * d / h**9
+    return (POLY6 / h**9) * d * d * d
 
 
 @njit(cache=True)
-def spiky_scale(r: float, h: float) -> float:
-    """|grad W| / r, so that grad W = spiky_scale * (p_i - p_j)."""
+def poly6_fast(r2: float, h2: float, coefficient: float) -> float:
+    """poly6 with h^2 and POLY6 / h^9 precomputed (the hot loops' form)."""
+    if r2 >= h2:
+        return 0.0
+    d = h2 - r2
+    return coefficient * d * d * d
+
+
+@njit(cache=True)
+def spiky_scale(r: float, h: float, coefficient: float) -> float:
+    """|grad W| / r, so that grad W = spiky_scale * (p_i - p_j); coefficient = SPIKY / h^6."""
     if r >= h or r <= 1e-12:
         return 0.0
     d = h - r
-    return SPIKY * d * d / (h**6 * r)
+    return coefficient * d * d / r
 
 
 @njit(cache=True)
@@ -52,13 +61,13 @@ def neighbors(p: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
         if bucket_start[key] < 0:
             bucket_start[key] = k
         bucket_end[key] = k + 1
-    counts = np.zeros(n + 1, np.int64)
-    found = np.empty(n, np.int64)
-    lists = []
+    start = np.zeros(n + 1, np.int64)
+    capacity = 64 * n
+    index = np.empty(capacity, np.int64)
     r2 = radius * radius
+    seen = np.empty(27, np.int64)
     for i in range(n):
-        m = 0
-        seen = np.empty(27, np.int64)
+        m = start[i]
         s = 0
         for dx in range(-1, 2):
             for dy in range(-1, 2):
@@ -76,19 +85,17 @@ def neighbors(p: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
                         j = order[k]
                         if j == i:
                             continue
-                        d2 = 0.0
-                        for a in range(3):
-                            d2 += (p[i, a] - p[j, a]) ** 2
-                        if d2 < r2:
-                            found[m] = j
+                        d0, d1, d2 = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
+                        if d0 * d0 + d1 * d1 + d2 * d2 < r2:
+                            if m == capacity:  # dense clumps: grow the buffer
+                                grown = np.empty(2 * capacity, np.int64)
+                                grown[:capacity] = index
+                                index, capacity = grown, 2 * capacity
+                            index[m] = j
                             m += 1
-        own = np.sort(found[:m])
-        lists.append(own)
-        counts[i + 1] = counts[i] + m
-    index = np.empty(counts[n], np.int64)
-    for i in range(n):
-        index[counts[i]:counts[i + 1]] = lists[i]
-    return counts, index
+        index[start[i]:m] = np.sort(index[start[i]:m])
+        start[i + 1] = m
+    return start, index[: start[n]].copy()
 
 
 @njit(cache=True)
@@ -102,6 +109,7 @@ def density_lambda(p, start, index, fluid, h, rho0, relaxation, cohesion):
     positive, `cohesion` times that where negative (0: no pull between particles, 1: full)."""
     n = p.shape[0]
     lam = np.zeros(n)
+    h2, c6, cs = h * h, POLY6 / h**9, SPIKY / h**6
     for i in range(n):
         if not fluid[i]:
             continue
@@ -112,8 +120,8 @@ def density_lambda(p, start, index, fluid, h, rho0, relaxation, cohesion):
             j = index[k]
             dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
             r2 = dx * dx + dy * dy + dz * dz
-            rho += poly6(r2, h)
-            scale = spiky_scale(math.sqrt(r2), h) / rho0
+            rho += poly6_fast(r2, h2, c6)
+            scale = spiky_scale(math.sqrt(r2), h, cs) / rho0
             gx += scale * dx
             gy += scale * dy
             gz += scale * dz
@@ -132,6 +140,7 @@ def density_delta(p, lam, start, index, fluid, h, rho0, corr_k, corr_dq):
     n = p.shape[0]
     dp = np.zeros((n, 3))
     w_dq = poly6((corr_dq * h) ** 2, h)
+    h2, c6, cs = h * h, POLY6 / h**9, SPIKY / h**6
     for i in range(n):
         if not fluid[i]:
             continue
@@ -139,10 +148,10 @@ def density_delta(p, lam, start, index, fluid, h, rho0, corr_k, corr_dq):
             j = index[k]
             dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
             r2 = dx * dx + dy * dy + dz * dz
-            ratio = poly6(r2, h) / w_dq
+            ratio = poly6_fast(r2, h2, c6) / w_dq
             s_corr = -corr_k * ratio * ratio * ratio * ratio
             lam_j = lam[j] if fluid[j] else 0.0
-            scale = (lam[i] + lam_j + s_corr) * spiky_scale(math.sqrt(r2), h) / rho0
+            scale = (lam[i] + lam_j + s_corr) * spiky_scale(math.sqrt(r2), h, cs) / rho0
             dp[i, 0] += scale * dx
             dp[i, 1] += scale * dy
             dp[i, 2] += scale * dz
@@ -197,27 +206,73 @@ def shape_match(p, group_start, group_index, group_rest, group_stiffness):
     count = np.zeros(n)
     goals = np.zeros((group_index.shape[0], 3))
     rotations = np.zeros((groups, 3, 3))
+    m = np.zeros((3, 3))
     for g in range(groups):
+        a, b = group_start[g], group_start[g + 1]
+        cx = cy = cz = 0.0
+        for k in range(a, b):
+            i = group_index[k]
+            cx += p[i, 0]
+            cy += p[i, 1]
+            cz += p[i, 2]
+        cx /= b - a
+        cy /= b - a
+        cz /= b - a
+        m[:, :] = 0.0
+        for k in range(a, b):
+            i = group_index[k]
+            d0, d1, d2 = p[i, 0] - cx, p[i, 1] - cy, p[i, 2] - cz
+            for c in range(3):
+                q = group_rest[k, c]
+                m[0, c] += d0 * q
+                m[1, c] += d1 * q
+                m[2, c] += d2 * q
+        rot = polar_rotation(m)
+        rotations[g] = rot
+        s = group_stiffness[g]
+        for k in range(a, b):
+            i = group_index[k]
+            q0, q1, q2 = group_rest[k, 0], group_rest[k, 1], group_rest[k, 2]
+            goals[k, 0] = cx + rot[0, 0] * q0 + rot[0, 1] * q1 + rot[0, 2] * q2
+            goals[k, 1] = cy + rot[1, 0] * q0 + rot[1, 1] * q1 + rot[1, 2] * q2
+            goals[k, 2] = cz + rot[2, 0] * q0 + rot[2, 1] * q1 + rot[2, 2] * q2
+            for c in range(3):
+                dp[i, c] += s * (goals[k, c] - p[i, c])
+            count[i] += 1.0
+    return dp, count, goals, rotations
+
+
+@njit(cache=True)
+def plastic_creep(p, group_start, group_index, group_rest, rotations, threshold, creep):
+    """Where a cluster's strain |R^T (p - c) - q| / |q| exceeds its threshold, its rest shape q moves
+    by `creep` of the way to the current shape (then is re-centred). Updates group_rest in place."""
+    for g in range(group_start.shape[0] - 1):
+        if creep[g] <= 0.0:
+            continue
         a, b = group_start[g], group_start[g + 1]
         centre = np.zeros(3)
         for k in range(a, b):
             centre += p[group_index[k]]
         centre /= b - a
-        m = np.zeros((3, 3))
+        local = np.zeros((b - a, 3))
+        strain2 = rest2 = 0.0
         for k in range(a, b):
             d = p[group_index[k]] - centre
-            for r in range(3):
-                for c in range(3):
-                    m[r, c] += d[r] * group_rest[k, c]
-        rot = polar_rotation(m)
-        rotations[g] = rot
+            for c in range(3):
+                local[k - a, c] = rotations[g, 0, c] * d[0] + rotations[g, 1, c] * d[1] + rotations[g, 2, c] * d[2]
+                strain2 += (local[k - a, c] - group_rest[k, c]) ** 2
+                rest2 += group_rest[k, c] ** 2
+        if math.sqrt(strain2 / max(rest2, 1e-12)) <= threshold[g]:
+            continue
+        mean = np.zeros(3)
         for k in range(a, b):
-            i = group_index[k]
-            goal = centre + rot @ group_rest[k]
-            goals[k] = goal
-            dp[i] += group_stiffness[g] * (goal - p[i])
-            count[i] += 1.0
-    return dp, count, goals, rotations
+            for c in range(3):
+                group_rest[k, c] += creep[g] * (local[k - a, c] - group_rest[k, c])
+                mean[c] += group_rest[k, c]
+        mean /= b - a
+        for k in range(a, b):
+            for c in range(3):
+                group_rest[k, c] -= mean[c]
 
 
 @njit(cache=True)
@@ -266,6 +321,7 @@ def xsph(v, p, start, index, fluid, h, viscosity):
     """XSPH viscosity: v_i += c sum_j (v_j - v_i) W_ij / W_0 over fluid neighbours."""
     out = v.copy()
     w0 = poly6(0.0, h)
+    h2, c6 = h * h, POLY6 / h**9
     for i in range(v.shape[0]):
         if not fluid[i]:
             continue
@@ -274,7 +330,7 @@ def xsph(v, p, start, index, fluid, h, viscosity):
             if not fluid[j]:
                 continue
             dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
-            weight = viscosity * poly6(dx * dx + dy * dy + dz * dz, h) / w0
+            weight = viscosity * poly6_fast(dx * dx + dy * dy + dz * dz, h2, c6) / w0
             for a in range(3):
                 out[i, a] += weight * (v[j, a] - v[i, a])
     return out

@@ -16,12 +16,12 @@ SPIKY = -45.0 / math.pi
 
 def poly6(r2, h):
     d = np.maximum(h * h - r2, 0.0)
-    return POLY6 * d**3 / h**9
+    return (POLY6 / h**9) * d * d * d
 
 
 def spiky_scale(r, h):
     safe = np.where((r < h) & (r > 1e-12), r, h)
-    return np.where((r < h) & (r > 1e-12), SPIKY * (h - safe) ** 2 / (h**6 * safe), 0.0)
+    return np.where((r < h) & (r > 1e-12), (SPIKY / h**6) * (h - safe) * (h - safe) / safe, 0.0)
 
 
 def neighbors(p, radius):
@@ -108,6 +108,20 @@ def shape_match(p, group_start, group_index, group_rest, group_stiffness):
         np.add.at(dp, group_index[members], group_stiffness[g] * (goals[members] - points))
         np.add.at(count, group_index[members], 1.0)
     return dp, count, goals, rotations
+
+
+def plastic_creep(p, group_start, group_index, group_rest, rotations, threshold, creep):
+    for g in range(len(group_start) - 1):
+        if creep[g] <= 0:
+            continue
+        members = slice(group_start[g], group_start[g + 1])
+        points = p[group_index[members]]
+        local = (points - points.mean(0)) @ rotations[g]
+        rest = group_rest[members]
+        strain = np.sqrt(((local - rest) ** 2).sum() / max((rest**2).sum(), 1e-12))
+        if strain > threshold[g]:
+            rest = rest + creep[g] * (local - rest)
+            group_rest[members] = rest - rest.mean(0)
 
 
 def collide(p, previous, lower, upper, centres, rotations, half_extents, box_motion, margin, friction):

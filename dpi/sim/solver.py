@@ -26,8 +26,9 @@ class SolverParams:
     substeps: int = 2
     iterations: int = 4
     gravity: float = -9.8
-    spacing: float = 0.05             # particle rest distance
-    kernel_scale: float = 2.0         # fluid kernel radius / spacing
+    spacing: float = 0.05             # particle rest distance: contacts between bodies, faces, boxes
+    fluid_spacing: float | None = None  # the fluid's rest distance (density), when not `spacing`
+    kernel_scale: float = 2.0         # fluid kernel radius / fluid rest distance
     relaxation: float = 0.1           # PBF epsilon, relative to the rest gradient norm
     corr_k: float = 0.1               # artificial pressure, relative to the multipliers' scale
     corr_dq: float = 0.2              # ... at this fraction of the kernel radius
@@ -37,8 +38,12 @@ class SolverParams:
     max_speed: float = 10.0           # velocities are clamped here (m/s): no blow-up in any range
 
     @property
+    def fluid_rest(self) -> float:
+        return self.fluid_spacing or self.spacing
+
+    @property
     def kernel_radius(self) -> float:
-        return self.kernel_scale * self.spacing
+        return self.kernel_scale * self.fluid_rest
 
 
 @dataclass
@@ -121,7 +126,7 @@ class Solver:
         self.groups = groups or ShapeGroups()
         self.lower = np.asarray(lower, float)
         self.upper = np.asarray(upper, float)
-        rho, grad2 = lattice_sums(params.spacing, params.kernel_radius)
+        rho, grad2 = lattice_sums(params.fluid_rest, params.kernel_radius)
         self.rho0 = rho
         self.epsilon = params.relaxation * grad2 / rho**2
         # s_corr enters beside the multipliers: give it their scale (1 / sum |grad C|^2 at rest)
@@ -143,7 +148,7 @@ class Solver:
         v = v.copy()
         v[:, 1] += p_.gravity * dt
         p = x + v * dt
-        start, index = k.neighbors(p, h)
+        start, index = k.neighbors(p, max(h, p_.spacing))
         rotations = quat_matrices(boxes_to.quats) if len(boxes_to.quats) else np.zeros((0, 3, 3))
         motion = boxes_to.centres - boxes_from.centres
         any_fluid = bool(self.fluid.any())
@@ -171,18 +176,9 @@ class Solver:
         g = self.groups
         _, _, goals, rotations = self.k.shape_match(p, g.start, g.index, g.rest, g.stiffness)
         self.goals = goals
-        for group in range(g.count):
-            members = slice(g.start[group], g.start[group + 1])
-            if g.rigid[group]:
-                p[g.index[members]] = goals[members]
-            elif g.creep[group] > 0:
-                points = p[g.index[members]]
-                local = (points - points.mean(0)) @ rotations[group]          # R^T (p - c)
-                deformation = local - g.rest[members]
-                strain = np.sqrt((deformation**2).sum() / max((g.rest[members] ** 2).sum(), 1e-12))
-                if strain > g.threshold[group]:
-                    rest = g.rest[members] + g.creep[group] * deformation
-                    g.rest[members] = rest - rest.mean(0)
+        rigid_member = np.repeat(g.rigid, np.diff(g.start))
+        p[g.index[rigid_member]] = goals[rigid_member]
+        self.k.plastic_creep(p, g.start, g.index, g.rest, rotations, g.threshold, g.creep)
         return p
 
     def rest_positions(self, count: int) -> np.ndarray:

@@ -19,7 +19,8 @@ def solver_for(env: DictConfig, fluid, body, groups: ShapeGroups | None, scale: 
     sim = env.simulator
     params = SolverParams(dt=float(env.dt), iterations=int(sim.iterations), spacing=float(sim.spacing) / scale,
                           viscosity=float(sim.viscosity), friction=float(sim.friction),
-                          cohesion=float(sim.get("cohesion", 0.0)))
+                          cohesion=float(sim.get("cohesion", 0.0)),
+                          fluid_spacing=None if sim.get("fluid_spacing") is None else float(sim.fluid_spacing) / scale)
     lower = [np.nan if f is None else float(f) for f in env.boundary.lower]
     upper = [np.nan if f is None else float(f) for f in env.boundary.upper]
     return Solver(params, fluid, body, groups, lower=lower, upper=upper, backend=backend)

@@ -1,0 +1,83 @@
+"""Our simulator against FleX, per scene, on the figures the simulator issue names.
+
+    python benchmarks/compare_flex.py --reference <dir with data_<Env>> [--rollouts 3] [--envs ...]
+
+For our rollouts (seeds 1..R) and the reference FleX rollouts it prints, side by side: median
+nearest-neighbour spacing (first and last frame), mean neighbours within 0.08 m (last frame), each
+object's centre-of-mass height and horizontal travel over the rollout, the final spread (std of the
+positions, per axis) and, for scenes with fingers, particles within 0.15 m of a finger at the
+closest grip. Our/FleX ratios outside 0.75..1.25 are marked.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+import numpy as np
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+from scipy.spatial import cKDTree
+
+from dpi.graph.shapes import box_surface_distance
+from dpi.io.import_dpinet import _rollout_dirs, import_rollout
+from dpi.scene import Scene
+from dpi.sim.scenes import SCENES
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+
+
+def figures(rollout) -> dict[str, float]:
+    p = rollout.positions.astype(np.float64)
+    first, last = p[0], p[-1]
+    out = {}
+    for name, frame in (("spacing_first", first), ("spacing_last", last)):
+        out[name] = float(np.median(cKDTree(frame).query(frame, 2)[0][:, 1]))
+    out["neighbours_0.08_last"] = float(np.mean([len(n) - 1 for n in cKDTree(last).query_ball_point(last, 0.08)]))
+    for obj in np.unique(rollout.instance):
+        com = p[:, rollout.instance == obj].mean(1)
+        out[f"object{obj}_com_y_first"] = float(com[0, 1])
+        out[f"object{obj}_com_y_last"] = float(com[-1, 1])
+        out[f"object{obj}_travel_xz"] = float(np.linalg.norm(com[-1, [0, 2]] - com[0, [0, 2]]))
+    for axis, name in enumerate("xyz"):
+        out[f"spread_{name}_last"] = float(last[:, axis].std())
+    if rollout.num_shapes == 2:
+        import torch
+
+        gaps = np.linalg.norm(rollout.shape_positions[:, 0] - rollout.shape_positions[:, 1], axis=1)
+        t = int(gaps.argmin())
+        d = box_surface_distance(torch.as_tensor(p[t]).float(), torch.as_tensor(rollout.shape_positions[t]),
+                                 torch.as_tensor(rollout.shape_quats[t]), torch.as_tensor(rollout.shape_half_extents))
+        out["finger_contacts"] = float((d < 0.15).sum())
+    return out
+
+
+def mean_figures(rollouts) -> dict[str, float]:
+    table = [figures(r) for r in rollouts]
+    return {k: float(np.mean([t[k] for t in table if k in t])) for k in table[0]}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--reference", required=True)
+    parser.add_argument("--rollouts", type=int, default=3)
+    parser.add_argument("--envs", nargs="+", default=list(SCENES))
+    parser.add_argument("--overrides", nargs="*", default=[], help="Hydra overrides, e.g. +env.simulator.x=1")
+    args = parser.parse_args()
+    for env in args.envs:
+        with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+            cfg = compose("train", overrides=[f"env={env}", *args.overrides])
+        scene = Scene.from_config(cfg.env)
+        source = Path(args.reference) / f"data_{cfg.env.original_layout.name}" / "valid"
+        flex = mean_figures([import_rollout(cfg.env, scene, d) for d in _rollout_dirs(source)])
+        ours = mean_figures([SCENES[env].simulate_rollout(cfg.env, np.random.default_rng(seed + 1), 1.0, "numba")
+                             for seed in range(args.rollouts)])
+        print(f"\n### {env}\n\n| figure | ours | FleX | ours / FleX |\n| --- | ---: | ---: | ---: |")
+        for key in flex:
+            ratio = ours.get(key, np.nan) / flex[key] if flex[key] else np.nan
+            mark = "" if 0.75 <= ratio <= 1.25 else " **off**"
+            print(f"| {key} | {ours.get(key, np.nan):.4g} | {flex[key]:.4g} | {ratio:.2f}{mark} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
