@@ -20,7 +20,7 @@ from omegaconf import OmegaConf
 from scipy.spatial import cKDTree
 
 from dpi.graph.shapes import box_surface_distance
-from dpi.io.import_dpinet import _rollout_dirs, import_rollout
+from dpi.io.import_dpinet import rollout_dirs, import_rollout
 from dpi.scene import Scene
 from dpi.sim.scenes import SCENES
 
@@ -69,7 +69,7 @@ def main() -> None:
             cfg = compose("train", overrides=[f"env={env}", *args.overrides])
         scene = Scene.from_config(cfg.env)
         source = Path(args.reference) / f"data_{cfg.env.original_layout.name}" / "valid"
-        flex = mean_figures([import_rollout(cfg.env, scene, d) for d in _rollout_dirs(source)])
+        flex = mean_figures([import_rollout(cfg.env, scene, d) for d in rollout_dirs(source)])
         ours = mean_figures([SCENES[env].simulate_rollout(cfg.env, np.random.default_rng(seed + 1), 1.0, "numba")
                              for seed in range(args.rollouts)])
         print(f"\n### {env}\n\n| figure | ours | FleX | ours / FleX |\n| --- | ---: | ---: | ---: |")

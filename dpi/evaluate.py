@@ -83,10 +83,10 @@ def load_model(cfg: DictConfig, data: Path) -> torch.nn.Module:
 
 def load_rollouts(cfg: DictConfig, scene: Scene, data: Path) -> RolloutSet | list[Rollout]:
     if is_original_layout(data, cfg.split):
-        from dpi.io.import_dpinet import _rollout_dirs, import_rollout
+        from dpi.io.import_dpinet import rollout_dirs, import_rollout
 
         env = OmegaConf.create({**OmegaConf.to_container(cfg.env, resolve=True), "name": scene.name})
-        return [import_rollout(env, scene, d) for d in _rollout_dirs(data / cfg.split)]
+        return [import_rollout(env, scene, d) for d in rollout_dirs(data / cfg.split)]
     return RolloutSet(split_paths(data, scene.name, cfg.split))
 
 

@@ -44,9 +44,9 @@ def ensure_data(cfg: DictConfig) -> None:
     source = Path(str(cfg.reference_dir)) / f"data_{cfg.env.original_layout.name}"
     if not (source / "valid").is_dir():
         raise UserError(f"reference_dir: no FleX rollouts at {source}")
-    from dpi.io.import_dpinet import _rollout_dirs, run_import
+    from dpi.io.import_dpinet import rollout_dirs, run_import
 
-    count = len(_rollout_dirs(source / "valid"))
+    count = len(rollout_dirs(source / "valid"))
     if count < 2:
         raise UserError(f"{source}/valid: {count} rollout; a train and a valid split need 2")
     regroup = {"train": {"from": "valid", "rollouts": list(range(count - 1))},

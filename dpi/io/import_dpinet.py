@@ -146,7 +146,7 @@ def _clusters(frame: dict[str, np.ndarray], count: int, where: Path) -> np.ndarr
     return clusters.reshape(-1).astype(np.int32)
 
 
-def _rollout_dirs(split_dir: Path) -> list[Path]:
+def rollout_dirs(split_dir: Path) -> list[Path]:
     dirs = [p for p in split_dir.iterdir() if p.is_dir() and p.name.isdigit()]
     ids = sorted(int(p.name) for p in dirs)
     if not ids:
@@ -161,7 +161,7 @@ def _plan(cfg: DictConfig, src: Path) -> dict[str, list[Path]]:
     if cfg.get("regroup"):
         plan = {}
         for split, group in cfg.regroup.items():
-            dirs = _rollout_dirs(src / group["from"])
+            dirs = rollout_dirs(src / group["from"])
             wanted = list(group.rollouts)
             if any(not 0 <= r < len(dirs) for r in wanted):
                 raise LayoutError(f"regroup.{split}.rollouts: {wanted} outside 0..{len(dirs) - 1} of {src / group['from']}")
@@ -170,7 +170,7 @@ def _plan(cfg: DictConfig, src: Path) -> dict[str, list[Path]]:
     splits = [s for s in cfg.splits if (src / s).is_dir()]
     if not splits:
         raise LayoutError(f"src={src}: none of the split directories {list(cfg.splits)} exists")
-    return {split: _rollout_dirs(src / split) for split in splits}
+    return {split: rollout_dirs(src / split) for split in splits}
 
 
 def run_import(cfg: DictConfig) -> dict[str, Any]:
@@ -182,11 +182,11 @@ def run_import(cfg: DictConfig) -> dict[str, Any]:
     env_yaml = OmegaConf.to_yaml(cfg.env)
     summary: dict[str, Any] = {"env": scene.name, "rollouts": 0, "frames": 0, "particles": {}, "shapes": 0,
                                "files": []}
-    for split, rollout_dirs in plan.items():
+    for split, sources in plan.items():
         path = out / scene.name / f"{split}.h5"
         with RolloutWriter(path, env=scene.name, dt=scene.dt, generator=f"flex via dpi.io.import_dpinet ({src})",
                            config=env_yaml) as writer:
-            for rollout_dir in tqdm(rollout_dirs, desc=f"import {scene.name}/{split}", unit="rollout"):
+            for rollout_dir in tqdm(sources, desc=f"import {scene.name}/{split}", unit="rollout"):
                 rollout = import_rollout(cfg.env, scene, rollout_dir)
                 writer.add(rollout)
                 _count(summary, rollout)
