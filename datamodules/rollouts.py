@@ -26,7 +26,7 @@ class RolloutSamples(Dataset):
         self.history = builder.scene.history
         self.index = [(r, t) for r in range(len(rollouts))
                       for t in range(self.history, self._num_frames(r) - 1)]
-        self._structures: dict[int, RolloutStructure] = {}
+        self._statics: dict[int, tuple[RolloutStructure, torch.Tensor]] = {}
         rollouts.close()  # reopened in each worker
 
     def _num_frames(self, rollout: int) -> int:
@@ -36,21 +36,25 @@ class RolloutSamples(Dataset):
     def __len__(self) -> int:
         return len(self.index)
 
-    def structure(self, rollout: int) -> RolloutStructure:
-        if rollout not in self._structures:
+    def _static(self, rollout: int) -> tuple[RolloutStructure, torch.Tensor]:
+        """What is fixed over a rollout, read once: its structure and physical parameters (1, P)."""
+        if rollout not in self._statics:
             rf, i = self.rollouts.locate(rollout)
-            self._structures[rollout] = self.builder.structure(
+            where = f"{rf.path}: rollout {i:05d}"
+            structure = self.builder.structure(
                 rf.frames(i, "positions", 0, 1)[0], rf.static(i, "material"), rf.static(i, "instance"),
-                rf.static(i, "clusters"), rf.static(i, "shape_half_extents"),
-                where=f"{rf.path}: rollout {i:05d}")
-        return self._structures[rollout]
+                rf.static(i, "clusters"), rf.static(i, "shape_half_extents"), where=where)
+            self._statics[rollout] = structure, self.builder.physical_params(rf.rollout_attrs(i), where=where)
+        return self._statics[rollout]
+
+    def structure(self, rollout: int) -> RolloutStructure:
+        return self._static(rollout)[0]
 
     def __getitem__(self, item: int) -> ParticleGraph:
         rollout, t = self.index[item]
         state, target = self.states(rollout, t)
-        rf, i = self.rollouts.locate(rollout)
-        params = self.builder.physical_params(rf.rollout_attrs(i), where=f"{rf.path}: rollout {i:05d}")
-        return self.builder.graph(self.structure(rollout), state, target, rollout=rollout, frame=t, params=params)
+        structure, params = self._static(rollout)
+        return self.builder.graph(structure, state, target, rollout=rollout, frame=t, params=params)
 
     def states(self, rollout: int, t: int) -> tuple[FrameState, FrameState]:
         """The state at t (with H past velocities) and the state at t + 1."""

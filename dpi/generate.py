@@ -7,6 +7,7 @@ Prints a JSON line last: rollouts, frames, seconds, rollouts per second.
 """
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import shutil
 import time
@@ -81,10 +82,10 @@ def generate(cfg: DictConfig) -> dict[str, Any]:
             for split, indices in plan.items() for index in indices if not part_of(split, index).exists()]
     started = time.perf_counter()
     frames = 0
-    with tqdm(total=len(jobs), desc=f"generate {scene.name}", unit="rollout") as bar:
-        results = map(_simulate_part, jobs) if int(g.workers) == 1 else \
-            multiprocessing.get_context("spawn").Pool(int(g.workers)).imap_unordered(_simulate_part, jobs)
-        for _, _, count in results:
+    workers = int(g.workers)
+    with tqdm(total=len(jobs), desc=f"generate {scene.name}", unit="rollout") as bar, \
+            (multiprocessing.get_context("spawn").Pool(workers) if workers > 1 else contextlib.nullcontext()) as pool:
+        for _, _, count in (pool.imap_unordered(_simulate_part, jobs) if pool else map(_simulate_part, jobs)):
             frames += count
             bar.update()
     seconds = time.perf_counter() - started

@@ -5,15 +5,13 @@ import math
 from typing import Any
 
 import lightning.pytorch as pl
-import numpy as np
 import torch
 from hydra.utils import instantiate
 from torch_geometric.utils import scatter
 
+from dpi.evaluate import evaluate_split
 from dpi.graph.data import NodeType, ParticleGraph, RelationType
-from dpi.metrics import rollout_metrics
 from dpi.model.motion import velocity_targets
-from dpi.rollout import rollout_model
 
 
 def add_input_noise(graph: ParticleGraph, std: float, dt: float) -> ParticleGraph:
@@ -71,13 +69,9 @@ class DynamicsTask(pl.LightningModule):
         count = self.hparams.rollouts_per_validation
         if datamodule is None or count <= 0 or self.trainer.sanity_checking:
             return
-        valid = datamodule.rollouts["valid"]
-        errors = []
-        for index in range(min(count, len(valid))):
-            rollout = valid.rollout(index)
-            predicted = rollout_model(self.model, datamodule.builder, rollout, self.scene.dt)
-            errors.append(rollout_metrics(predicted.positions, rollout.positions, rollout.material)["rollout_mse"])
-        self.log("valid/rollout_mse", float(np.mean(errors)), prog_bar=True)
+        result = evaluate_split(self.model, datamodule.builder, datamodule.rollouts["valid"], max_rollouts=count,
+                                progress=False)
+        self.log("valid/rollout_mse", result["rollout_mse"], prog_bar=True)
 
     def configure_optimizers(self) -> dict[str, Any]:
         optimizer = torch.optim.Adam(self.parameters(), lr=self.hparams.lr, betas=(0.9, 0.999))
