@@ -1,8 +1,11 @@
 """Our simulator against FleX, per scene, on the figures the simulator issue names.
 
-    python benchmarks/compare_flex.py --reference <dir with data_<Env>> [--rollouts 3] [--envs ...]
+    python benchmarks/compare_flex.py --reference <dir with data_<Env>> [--mode replay|fresh] [--envs ...]
 
-For our rollouts (seeds 1..R) and the reference FleX rollouts it prints, side by side: median
+`replay` (the default) runs our solver on each FleX rollout's own scenario (its frame 0, its recorded
+boxes, its plastic parameters; `dpi/sim/replay.py`), so the figures compare the physics on the same
+scenes; `fresh` draws new scenes (seeds 1..R, `--rollouts R`) from the env's ranges instead.
+For our rollouts and the reference FleX rollouts it prints, side by side: median
 nearest-neighbour spacing (first and last frame), mean neighbours within 0.08 m (last frame), each
 object's centre-of-mass height and horizontal travel over the rollout, the final spread (std of the
 positions, per axis) and, for scenes with fingers, particles within 0.15 m of a finger at the
@@ -22,6 +25,7 @@ from scipy.spatial import cKDTree
 from dpi.graph.shapes import box_surface_distance
 from dpi.io.import_dpinet import rollout_dirs, import_rollout
 from dpi.scene import Scene
+from dpi.sim.replay import replay
 from dpi.sim.scenes import SCENES
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -60,7 +64,8 @@ def mean_figures(rollouts) -> dict[str, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reference", required=True)
-    parser.add_argument("--rollouts", type=int, default=3)
+    parser.add_argument("--mode", choices=("replay", "fresh"), default="replay")
+    parser.add_argument("--rollouts", type=int, default=3, help="fresh scenes per env (--mode fresh)")
     parser.add_argument("--envs", nargs="+", default=list(SCENES))
     parser.add_argument("--overrides", nargs="*", default=[], help="Hydra overrides, e.g. +env.simulator.x=1")
     args = parser.parse_args()
@@ -69,10 +74,14 @@ def main() -> None:
             cfg = compose("train", overrides=[f"env={env}", *args.overrides])
         scene = Scene.from_config(cfg.env)
         source = Path(args.reference) / f"data_{cfg.env.original_layout.name}" / "valid"
-        flex = mean_figures([import_rollout(cfg.env, scene, d) for d in rollout_dirs(source)])
-        ours = mean_figures([SCENES[env].simulate_rollout(cfg.env, np.random.default_rng(seed + 1), 1.0, "numba")
-                             for seed in range(args.rollouts)])
-        print(f"\n### {env}\n\n| figure | ours | FleX | ours / FleX |\n| --- | ---: | ---: | ---: |")
+        recorded = [import_rollout(cfg.env, scene, d) for d in rollout_dirs(source)]
+        flex = mean_figures(recorded)
+        if args.mode == "replay":
+            ours = mean_figures([replay(cfg.env, r) for r in recorded])
+        else:
+            ours = mean_figures([SCENES[env].simulate_rollout(cfg.env, np.random.default_rng(seed + 1), 1.0, "numba")
+                                 for seed in range(args.rollouts)])
+        print(f"\n### {env} ({args.mode})\n\n| figure | ours | FleX | ours / FleX |\n| --- | ---: | ---: | ---: |")
         for key in flex:
             ratio = ours.get(key, np.nan) / flex[key] if flex[key] else np.nan
             mark = "" if 0.75 <= ratio <= 1.25 else " **off**"

@@ -10,7 +10,7 @@ from dpi.graph import NodeType, RelationType
 from dpi.graph.builder import GraphBuilder, root_means
 from dpi.graph.hierarchy import kmeans
 from dpi.graph.neighbors import radius_pairs
-from dpi.graph.shapes import box_surface_distance
+from dpi.graph.shapes import box_surface_distance, box_surface_offsets
 from dpi.io.rollouts import RolloutFile
 from dpi.scene import Scene
 from datamodules.rollouts import RolloutSamples
@@ -65,6 +65,23 @@ def test_box_surface_distance():
     # rotated a quarter turn about y, the box's x extent lies along z
     d = box_surface_distance(torch.tensor([[0.0, 0, 2.5]]), torch.zeros(1, 3), quarter_turn_y, torch.tensor([[2.0, 1, 0.5]]))
     torch.testing.assert_close(d, torch.tensor([[0.5]]))
+
+
+def test_box_surface_offsets_point_out_of_a_wall_from_inside():
+    torch.manual_seed(0)
+    points = torch.rand(200, 3) * 2 - 1
+    quats = torch.nn.functional.normalize(torch.randn(200, 4), dim=1)
+    centres, half = torch.randn(200, 3) * 0.1, torch.tensor([[0.5, 0.05, 0.3]]).repeat(200, 1)
+    offsets, signed = box_surface_offsets(points, centres, quats, half)
+    reference = torch.diagonal(box_surface_distance(points, centres, quats, half))
+    assert torch.allclose(signed, reference, atol=1e-6)
+    # the offset ends on the surface: distance zero there
+    ends = torch.diagonal(box_surface_distance(points + offsets, centres, quats, half))
+    assert ends.abs().max() < 1e-5
+    # just inside the top face of an axis-aligned floor: the way out is up
+    offset, depth = box_surface_offsets(torch.tensor([[0.2, 0.04, 0.0]]), torch.zeros(1, 3),
+                                        torch.tensor([[0.0, 0.0, 0.0, 1.0]]), half[:1])
+    assert torch.allclose(offset, torch.tensor([[0.0, 0.01, 0.0]]), atol=1e-6) and depth.item() < 0
 
 
 def test_fluidshake_walls_relate_as_in_the_original(imported_data):

@@ -13,6 +13,7 @@ from dpi.model import DPINet
 from dpi.model.motion import next_positions, velocity_targets
 from dpi.model.original import load_original_checkpoint, read_original_stats
 from dpi.rollout import rollout_model
+from dpi.scene import Material
 from datamodules.rollouts import RolloutSamples
 from tests.conftest import ENVS, compose_config, needs_reference, reference_dir
 
@@ -121,8 +122,9 @@ def test_particle_outputs_are_permutation_equivariant(features, imported_data):
     torch.testing.assert_close(out_permuted, out[permutation], rtol=1e-4, atol=1e-5)
 
 
-def test_rigid_outputs_are_exact_rigid_motions(imported_data):
-    model = tiny_model("boxbath", imported_data).eval()
+@pytest.mark.parametrize("target", ["velocity", "acceleration"])
+def test_rigid_outputs_are_exact_rigid_motions(target, imported_data):
+    model = tiny_model("boxbath", imported_data, target=target).eval()
     with torch.no_grad():  # make the predicted rotation large
         model.rigid_head.predictor.linear_2.bias.copy_(torch.tensor([0.3, -0.2, 0.5, 0.0, 1.0, 2.0, -1.0]))
     graph = samples_for(model, imported_data, "boxbath")[70]
@@ -137,6 +139,30 @@ def test_rigid_outputs_are_exact_rigid_motions(imported_data):
     torch.testing.assert_close(rotation @ rotation.T, torch.eye(3, dtype=torch.float64), atol=1e-9, rtol=0)
     torch.testing.assert_close(a @ rotation.T, b, atol=2e-6, rtol=0)
     assert torch.linalg.det(rotation) > 0 and (rotation - torch.eye(3, dtype=torch.float64)).abs().max() > 0.05
+
+
+@pytest.mark.parametrize("env", ["boxbath", "ricegrip"])
+def test_acceleration_targets_add_the_predicted_change_to_the_velocity(env, imported_data):
+    model = tiny_model(env, imported_data, target="acceleration").eval()
+    graph = samples_for(model, imported_data, env)[20]
+    norm = model.normalizer
+    with torch.no_grad():  # predictors that output 0: every particle's velocity changes by the mean change
+        for head in (model.fluid_head, model.plastic_head, model.rigid_head and model.rigid_head.predictor):
+            if head is not None:
+                head.linear_2.weight.zero_()
+                head.linear_2.bias.zero_()
+        if model.rigid_head is not None:
+            model.rigid_head.predictor.linear_2.bias[3] = 1e-3  # keep the quaternion off zero
+        out = model(graph)
+    particles = graph.node_type == NodeType.PARTICLE
+    velocity = graph.vel[particles, -1]
+    rigid = graph.material[particles] == Material.RIGID
+    velocity[rigid] = velocity[rigid].mean(0)  # one cube, and its rotation is the identity here
+    expected = norm.normalize("velocity", velocity + norm.acceleration_mean)
+    torch.testing.assert_close(out[:, -3:], expected, rtol=1e-4, atol=1e-4)
+    if model.scene.has_plastic:
+        rest = norm.normalize("rest_velocity", graph.rest_vel[particles, -1] + norm.rest_acceleration_mean)
+        torch.testing.assert_close(out[:, :3], rest, rtol=1e-4, atol=1e-4)
 
 
 @pytest.mark.parametrize("env", ENVS)

@@ -1,10 +1,13 @@
 import numpy as np
 import pytest
 
-from dpi.sim import reference
+from dpi.sim import kernels, reference
 from dpi.sim.scenes import SCENES
 from dpi.sim.solver import Boxes, ShapeGroups, Solver, SolverParams
-from tests.conftest import compose_config
+from dpi.io.import_dpinet import import_rollout, rollout_dirs
+from dpi.scene import Scene
+from dpi.sim.replay import replay
+from tests.conftest import compose_config, needs_reference, reference_dir
 
 
 def mixed_scene(backend):
@@ -25,6 +28,18 @@ def mixed_scene(backend):
     solver = Solver(SolverParams(spacing=s, cohesion=0.1), is_fluid, body, groups, lower=(0, 0, 0),
                     upper=(0.6, np.nan, 0.4), backend=backend)
     return solver, x
+
+
+def test_cell_grid_pairs_equal_the_kdtree_pairs():
+    rng = np.random.default_rng(3)
+    clump = rng.normal(0.0, 0.05, (600, 3))
+    far = rng.uniform(-40.0, 40.0, (20, 3))  # a few particles far away: a sparse grid
+    for points in (clump, np.concatenate([clump, far]), clump[:1]):
+        got = kernels.neighbors(points, 0.04)
+        want = reference.neighbors(points, 0.04)
+        np.testing.assert_array_equal(got[0], want[0])
+        for i in range(len(points)):
+            assert sorted(got[1][got[0][i]:got[0][i + 1]]) == list(want[1][want[0][i]:want[0][i + 1]])
 
 
 def test_numba_and_numpy_steps_agree_over_ten_substeps():
@@ -133,3 +148,20 @@ def test_the_same_seed_gives_the_same_rollout():
     b = SCENES["fluidshake"].simulate_rollout(cfg.env, np.random.default_rng(3), 1.0, "numba")
     for name, value in a.arrays().items():
         np.testing.assert_array_equal(value, getattr(b, name))
+
+
+@needs_reference
+@pytest.mark.parametrize("env", ["ricegrip", "boxbath"])
+def test_a_replay_runs_the_recorded_scenario(env):
+    cfg = compose_config("train", [f"env={env}"])
+    scene = Scene.from_config(cfg.env)
+    source = reference_dir() / f"data_{cfg.env.original_layout.name}" / "valid"
+    recorded = import_rollout(cfg.env, scene, rollout_dirs(source)[0])
+    ours = replay(cfg.env, recorded)
+    assert ours.positions.shape == recorded.positions.shape
+    np.testing.assert_allclose(ours.positions[0], recorded.positions[0], atol=1e-6)
+    assert np.isfinite(ours.positions).all() and ours.positions[-1, :, 1].min() > 0.0  # above the floor
+    moved = np.abs(ours.positions[-1] - ours.positions[0]).max()
+    assert moved > 0.01  # the recorded fingers or the fluid's fall moved it
+    if env == "ricegrip":  # the fingers left a dent in the plastic body: its rest shape changed
+        assert np.abs(ours.rest_positions[-1] - ours.rest_positions[0]).max() > 0.01

@@ -13,6 +13,7 @@ task:
   lr: 1.0e-3
   lr_patience: 3
   rollouts_per_validation: 1
+  velocity_noise: 0.02       # random-walk input noise (m/s): without it rollouts drift (README)
 trainer:
   max_epochs: 1000
   max_time: "00:00:15:00"

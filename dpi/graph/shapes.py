@@ -29,6 +29,28 @@ def box_surface_distance(points: torch.Tensor, centres: torch.Tensor, quats: tor
     return outside + inside
 
 
+def box_surface_offsets(points: torch.Tensor, centres: torch.Tensor, quats: torch.Tensor,
+                        half_extents: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Offset from each point to the nearest point of its box's surface, and the signed distance
+    (negative inside). Inside, the nearest surface point lies on the face closest to the point.
+
+    Shapes: points, centres, half_extents (E, 3), quats (E, 4) -> offsets (E, 3), distances (E,).
+    """
+    rotation = quat_to_matrix(quats)                                        # (E, 3, 3)
+    local = torch.einsum("eji,ej->ei", rotation, points - centres)          # R^T (p - c)
+    surface = torch.maximum(torch.minimum(local, half_extents), -half_extents)
+    depth = half_extents - local.abs()                                      # > 0 on every axis inside
+    inside = (depth > 0).all(dim=1)
+    if inside.any():
+        axis = depth[inside].argmin(dim=1, keepdim=True)
+        face = (torch.sign(local[inside].gather(1, axis)) + (local[inside].gather(1, axis) == 0).float()) \
+            * half_extents[inside].gather(1, axis)
+        surface[inside] = surface[inside].scatter(1, axis, face)
+    offsets = torch.einsum("eij,ej->ei", rotation, surface - local)
+    distances = offsets.norm(dim=1)
+    return offsets, torch.where(inside, -distances, distances)
+
+
 def contact_pairs(points: torch.Tensor, centres: torch.Tensor, quats: torch.Tensor, half_extents: torch.Tensor,
                   radius: float) -> tuple[torch.Tensor, torch.Tensor]:
     """Particles closer than `radius` to a box surface (or inside it).

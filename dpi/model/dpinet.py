@@ -15,6 +15,7 @@ from dpi.model.propagation import PropagationStage
 from dpi.scene import Material, Scene
 
 HEADS = ("material", "unified")
+TARGETS = ("velocity", "acceleration")
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,11 @@ class DPINet(nn.Module):
     The baselines are settings of it: `relations="complete"`, one step and no hierarchy is an
     interaction network; `hierarchy_all`, `relations="static"` and `heads="unified"` is HRN-style.
 
+    `target`: what the motion predictors output. `velocity`: the normalised velocity at t+1 (the
+    paper). `acceleration`: the normalised change of velocity, added to the velocity at t (as GNS
+    does), so the predictors resolve small changes finely; the rigid head's centre velocity likewise.
+    Either way forward returns normalised velocities at t+1.
+
     Shapes: forward(graph) -> (P, D) over the graph's particle nodes in node order; D = 6 in plastic
     scenes ([rest, actual] velocities), else 3.
     """
@@ -50,10 +56,13 @@ class DPINet(nn.Module):
                  features: str = "relative", propagation_steps: int = 2, particle_hidden: int = 200,
                  relation_hidden: int = 300, effect: int = 200, heads: str = "material", velocity_noise: float = 0.0,
                  relations: str = "radius", hierarchy_all: bool = False, max_particles: int | None = None,
-                 name: str = "dpi"):
+                 target: str = "velocity", name: str = "dpi"):
         super().__init__()
         if heads not in HEADS:
             raise ConfigError(f"model.heads: expected one of {', '.join(HEADS)}, got {heads!r}")
+        if target not in TARGETS:
+            raise ConfigError(f"model.target: expected one of {', '.join(TARGETS)}, got {target!r}")
+        self.target = target
         self.scene = Scene.from_config(env).with_hierarchy(int(roots), bool(hierarchy), bool(hierarchy_all))
         # what the graph builder must build for this model
         self.graph_settings = {"relations": relations, "max_particles": max_particles}
@@ -105,7 +114,7 @@ class DPINet(nn.Module):
         particles = graph.node_type == NodeType.PARTICLE
         h, material = h[particles], graph.material[particles]
         if self.unified_head is not None:
-            return self.unified_head(h)
+            return self._as_velocity(graph, particles, self.unified_head(h))
         out = h.new_zeros(h.shape[0], self.out_dim)
         if self.fluid_head is not None:
             fluid = material == Material.FLUID
@@ -113,8 +122,22 @@ class DPINet(nn.Module):
         if self.plastic_head is not None:
             plastic = material == Material.PLASTIC
             out[plastic] = self.plastic_head(h[plastic])
+        out = self._as_velocity(graph, particles, out)
         if self.rigid_head is not None:
             rigid = material == Material.RIGID
+            velocity = graph.vel[particles][rigid, -1] if self.target == "acceleration" else None
             out[rigid, -3:] = self.rigid_head(h[rigid], graph.pos[particles][rigid],
-                                              graph.object_index[particles][rigid], self.normalizer, self.scene.dt)
+                                              graph.object_index[particles][rigid], self.normalizer, self.scene.dt,
+                                              velocity)
         return out
+
+    def _as_velocity(self, graph: ParticleGraph, particles: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
+        """Predictor outputs -> normalised velocities at t+1. Shapes: out (P, D) -> (P, D)."""
+        if self.target == "velocity":
+            return out
+        norm = self.normalizer
+        parts = [norm.normalize("velocity", graph.vel[particles, -1] + norm.denormalize("acceleration", out[:, -3:]))]
+        if self.out_dim == 6:
+            rest = graph.rest_vel[particles, -1] + norm.denormalize("rest_acceleration", out[:, :3])
+            parts.insert(0, norm.normalize("rest_velocity", rest))
+        return torch.cat(parts, 1)

@@ -16,7 +16,7 @@ from torch_geometric.utils import scatter
 
 from dpi.errors import ConfigError
 from dpi.graph.data import FIRST_SHAPE_KIND, ROOT_KIND, NodeType, ParticleGraph, RelationType
-from dpi.graph.shapes import quat_to_matrix
+from dpi.graph.shapes import box_surface_offsets
 from dpi.model.normalizer import Normalizer
 from dpi.scene import Material, Scene
 
@@ -127,21 +127,25 @@ class Featurizer(nn.Module):
         if self.mode == "original":
             hierarchical = (relation_type >= RelationType.LEAF_TO_ROOT).float()[:, None]
             return torch.cat(ends + [hierarchical], 1)
-        offset = (self._sender_points(graph, sender, receiver, relation_type) - graph.pos[receiver])
-        offset = offset / self.scene.neighbor_radius
+        offset, length = self._sender_offsets(graph, sender, receiver, relation_type)
         onehot = nn.functional.one_hot(relation_type, len(RelationType)).float()
-        return torch.cat(ends + [offset, offset.norm(dim=1, keepdim=True), onehot], 1)
+        radius = self.scene.neighbor_radius
+        return torch.cat(ends + [offset / radius, length[:, None] / radius, onehot], 1)
 
     @staticmethod
-    def _sender_points(graph: ParticleGraph, sender: torch.Tensor, receiver: torch.Tensor,
-                       relation_type: torch.Tensor) -> torch.Tensor:
-        """The sender's position, or for a box the point of its surface nearest the receiver."""
-        points = graph.pos[sender].clone()
+    def _sender_offsets(graph: ParticleGraph, sender: torch.Tensor, receiver: torch.Tensor,
+                        relation_type: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Offset from the receiver to the sender, and its length. For a box the sender is the point of
+        its surface nearest the receiver and the length is signed (negative inside), so a particle that
+        has entered a wall still sees which way is out.
+
+        Shapes: -> offset (E, 3), length (E,).
+        """
+        offset = graph.pos[sender] - graph.pos[receiver]
+        length = offset.norm(dim=1)
         boxes = relation_type == RelationType.SHAPE_PARTICLE
         if boxes.any():
             box, particle = sender[boxes], receiver[boxes]
-            rotation = quat_to_matrix(graph.quat[box])
-            local = torch.einsum("eji,ej->ei", rotation, graph.pos[particle] - graph.pos[box])
-            local = torch.maximum(torch.minimum(local, graph.half_extents[box]), -graph.half_extents[box])
-            points[boxes] = graph.pos[box] + torch.einsum("eij,ej->ei", rotation, local)
-        return points
+            offset[boxes], length[boxes] = box_surface_offsets(graph.pos[particle], graph.pos[box], graph.quat[box],
+                                                               graph.half_extents[box])
+        return offset, length

@@ -26,8 +26,10 @@ class RigidHead(nn.Module):
     """One rigid motion per object from the mean effect of its particles.
 
     The predictor gives a quaternion (added to the identity, then normalised) and the centre of mass's
-    normalised velocity; every particle then moves by that one rotation and translation, so the object
-    stays exactly rigid. Shapes: h (m, effect), pos (m, 3), objects (m,) -> normalised velocity (m, 3).
+    normalised velocity (or, given the particles' `velocity` at t, the normalised change of the centre's
+    velocity); every particle then moves by that one rotation and translation, so the object stays
+    exactly rigid. Shapes: h (m, effect), pos (m, 3), objects (m,), velocity (m, 3) | None ->
+    normalised velocity (m, 3).
     """
 
     def __init__(self, effect: int, hidden: int = 200):
@@ -36,12 +38,16 @@ class RigidHead(nn.Module):
         self.register_buffer("identity", torch.tensor([0.0, 0.0, 0.0, 1.0]), persistent=False)
 
     def forward(self, h: torch.Tensor, pos: torch.Tensor, objects: torch.Tensor, normalizer: Normalizer,
-                dt: float) -> torch.Tensor:
+                dt: float, velocity: torch.Tensor | None = None) -> torch.Tensor:
         objects = torch.unique(objects, return_inverse=True)[1]
         out = self.predictor(scatter(h, objects, 0, reduce="mean"))          # (objects, 7)
         quat = out[:, :4] + self.identity
         rotation = quat_to_matrix(quat / quat.norm(dim=1, keepdim=True))       # (objects, 3, 3)
-        centre_velocity = normalizer.denormalize("velocity", out[:, 4:])
+        if velocity is None:
+            centre_velocity = normalizer.denormalize("velocity", out[:, 4:])
+        else:
+            centre_velocity = scatter(velocity, objects, 0, reduce="mean") \
+                + normalizer.denormalize("acceleration", out[:, 4:])
         centre = scatter(pos, objects, 0, reduce="mean")
         arm = pos - centre[objects]
         moved = centre[objects] + centre_velocity[objects] * dt + torch.einsum("mij,mj->mi", rotation[objects], arm)

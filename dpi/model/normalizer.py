@@ -1,10 +1,13 @@
-"""Per-dimension normalisation of what the model reads and predicts, from the train statistics."""
+"""Per-dimension normalisation of what the model reads and predicts, from the train statistics.
+
+`acceleration` is the change of velocity over one frame (m/s), as `dpi/io/stats.py` computes it.
+"""
 from __future__ import annotations
 
 import torch
 from torch import nn
 
-QUANTITIES = ("position", "velocity", "rest_position", "rest_velocity")
+QUANTITIES = ("position", "velocity", "acceleration", "rest_position", "rest_velocity", "rest_acceleration")
 
 
 class Normalizer(nn.Module):
@@ -15,9 +18,11 @@ class Normalizer(nn.Module):
         self.names = [q for q in QUANTITIES if q in stats]
         for name in self.names:
             std = torch.tensor(stats[name]["std"], dtype=torch.float32)
-            if name.endswith("velocity") and velocity_noise > 0:
+            if name.endswith(("velocity", "acceleration")) and velocity_noise > 0:
                 # Targets of noisy inputs spread wider: fold the noise into their scale (as GNS does).
-                std = torch.sqrt(std**2 + velocity_noise**2)
+                # A velocity change from a noisy v_t to the true v_t+1 carries it twice (v_t and p_t).
+                spread = velocity_noise * (2.0 if name.endswith("acceleration") else 1.0)
+                std = torch.sqrt(std**2 + spread**2)
             self.register_buffer(f"{name}_mean", torch.tensor(stats[name]["mean"], dtype=torch.float32))
             self.register_buffer(f"{name}_std", std)
 

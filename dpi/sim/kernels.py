@@ -2,8 +2,8 @@
 
 Every kernel is Jacobi-style (reads positions, returns corrections), so `dpi/sim/reference.py`, the
 plain NumPy implementation of the same functions, computes the same numbers. Lengths in metres.
-Shapes: p (N, 3) float64; neighbour lists in CSR form: start (N + 1,), index (K,), each particle's
-neighbours sorted by index, self excluded.
+Shapes: p (N, 3) float64; neighbour lists in CSR form: start (N + 1,), index (K,), self
+excluded.
 """
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit
 
 POLY6 = 315.0 / (64.0 * math.pi)
+REACH = 2  # the neighbour search's cells are radius / REACH wide
 SPIKY = -45.0 / math.pi
 
 
@@ -44,72 +45,126 @@ def spiky_scale(r: float, h: float, coefficient: float) -> float:
 
 @njit(cache=True)
 def neighbors(p: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """Pairs closer than `radius` from a hashed cell grid. -> start (N + 1,), index (K,)."""
+    """Pairs closer than `radius` from a cell grid. -> start (N + 1,), index (K,).
+
+    Cells of side radius / REACH get a linear key with z fastest, so the 2 REACH + 1 cells of a row
+    are one run of the particles sorted by key: (2 REACH + 1)^2 runs per particle, found in a table of
+    cell starts (or by binary search when the particles spread over too many cells for a table). Half-
+    radius cells test 42% fewer candidates than radius cells. No hashing, no duplicate cells, no
+    per-particle allocation.
+    """
     n = p.shape[0]
-    size = 1
-    while size < 2 * n:
-        size *= 2
-    cells = np.floor(p / radius).astype(np.int64)
+    start = np.zeros(n + 1, np.int64)
+    if n == 0:
+        return start, np.zeros(0, np.int64)
+    cells = np.floor(p * (REACH / radius)).astype(np.int64)
+    low = np.empty(3, np.int64)
+    dims = np.empty(3, np.int64)
+    for a in range(3):  # REACH empty cells of padding on each side keep neighbour keys distinct
+        low[a] = cells[:, a].min() - REACH
+        dims[a] = cells[:, a].max() - low[a] + REACH + 1
     keys = np.empty(n, np.int64)
     for i in range(n):
-        keys[i] = _hash(cells[i, 0], cells[i, 1], cells[i, 2], size)
-    order = np.argsort(keys, kind="mergesort")
-    bucket_start = np.full(size, -1, np.int64)
-    bucket_end = np.full(size, -1, np.int64)
+        keys[i] = ((cells[i, 0] - low[0]) * dims[1] + cells[i, 1] - low[1]) * dims[2] + cells[i, 2] - low[2]
+    cell_count = dims[0] * dims[1] * dims[2]
+    dense = cell_count <= 64 * n + 32768
+    if dense:  # a table of cell starts: a row's range in O(1) (a counting sort, stable)
+        cell_start = np.zeros(cell_count + 1, np.int64)
+        for i in range(n):
+            cell_start[keys[i] + 1] += 1
+        for c in range(cell_count):
+            cell_start[c + 1] += cell_start[c]
+        fill = cell_start[:-1].copy()
+        order = np.empty(n, np.int64)
+        for i in range(n):
+            order[fill[keys[i]]] = i
+            fill[keys[i]] += 1
+        sorted_keys = keys[:0]
+    else:  # particles spread far apart: sort the keys, binary-search the rows
+        order = np.argsort(keys, kind="mergesort")
+        sorted_keys = keys[order]
+        cell_start = keys[:0]
+    sorted_p = np.empty((n, 3))  # candidates read in cell order: contiguous memory
     for k in range(n):
-        key = keys[order[k]]
-        if bucket_start[key] < 0:
-            bucket_start[key] = k
-        bucket_end[key] = k + 1
-    start = np.zeros(n + 1, np.int64)
-    capacity = 64 * n
-    index = np.empty(capacity, np.int64)
-    r2 = radius * radius
-    seen = np.empty(27, np.int64)
-    for i in range(n):
-        m = start[i]
-        s = 0
-        for dx in range(-1, 2):
-            for dy in range(-1, 2):
-                for dz in range(-1, 2):
-                    key = _hash(cells[i, 0] + dx, cells[i, 1] + dy, cells[i, 2] + dz, size)
-                    duplicate = False
-                    for t in range(s):
-                        if seen[t] == key:
-                            duplicate = True
-                    if duplicate or bucket_start[key] < 0:
-                        continue
-                    seen[s] = key
-                    s += 1
-                    for k in range(bucket_start[key], bucket_end[key]):
-                        j = order[k]
-                        if j == i:
-                            continue
-                        d0, d1, d2 = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
-                        if d0 * d0 + d1 * d1 + d2 * d2 < r2:
-                            if m == capacity:  # dense clumps: grow the buffer
-                                grown = np.empty(2 * capacity, np.int64)
-                                grown[:capacity] = index
-                                index, capacity = grown, 2 * capacity
-                            index[m] = j
-                            m += 1
-        index[start[i]:m] = np.sort(index[start[i]:m])
+        sorted_p[k] = p[order[k]]
+    capacity = 48 * n
+    while True:  # dense clumps overflow the buffer: retry with a larger one
+        index = np.empty(capacity, np.int64)
+        if _fill_pairs(p, radius * radius, keys, dims, dense, cell_start, sorted_keys, order, sorted_p, start, index):
+            return start, index[: start[n]]
+        capacity *= 2
+
+
+@njit(cache=True)
+def _fill_pairs(p, r2, keys, dims, dense, cell_start, sorted_keys, order, sorted_p, start, index) -> bool:
+    """`neighbors`' pair loop; False when `index` is too small."""
+    m = 0
+    for i in range(p.shape[0]):
+        x, y, z = p[i, 0], p[i, 1], p[i, 2]
+        for dx in range(-REACH, REACH + 1):
+            for dy in range(-REACH, REACH + 1):
+                row = keys[i] + (dx * dims[1] + dy) * dims[2]
+                if dense:
+                    first, last = cell_start[row - REACH], cell_start[row + REACH + 1]
+                else:
+                    first, last = _lower_bound(sorted_keys, row - REACH), _lower_bound(sorted_keys, row + REACH + 1)
+                for k in range(first, last):
+                    d0, d1, d2 = x - sorted_p[k, 0], y - sorted_p[k, 1], z - sorted_p[k, 2]
+                    j = order[k]
+                    if d0 * d0 + d1 * d1 + d2 * d2 < r2 and j != i:
+                        if m == index.shape[0]:
+                            return False
+                        index[m] = j
+                        m += 1
         start[i + 1] = m
-    return start, index[: start[n]].copy()
+    return True
 
 
 @njit(cache=True)
-def _hash(x: int, y: int, z: int, size: int) -> int:
-    return ((x * 73856093) ^ (y * 19349663) ^ (z * 83492791)) & (size - 1)
+def _lower_bound(values: np.ndarray, key: int) -> int:
+    """First position in sorted `values` whose value is >= key."""
+    lo, hi = 0, values.shape[0]
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if values[mid] < key:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
 
 
 @njit(cache=True)
-def density_lambda(p, start, index, fluid, h, rho0, relaxation, cohesion):
-    """PBF multipliers: lambda_i = -C_i / (sum_k |grad_k C_i|^2 + eps), C_i = rho_i / rho0 - 1 where
-    positive, `cohesion` times that where negative (0: no pull between particles, 1: full)."""
+def density_delta(p, start, index, fluid, h, rho0, relaxation, cohesion, corr_k, corr_dq):
+    """PBF position corrections of fluid particles (Macklin & Mueller 2013): the multipliers
+    lambda_i = -C_i / (sum_k |grad_k C_i|^2 + eps), C_i = rho_i / rho0 - 1 where positive and
+    `cohesion` times that where negative (0: no pull between particles, 1: full), then
+    dp_i = sum_j (lambda_i + lambda_j + s_corr) grad W_ij / rho0 with the artificial pressure s_corr.
+    Solid neighbours count in a fluid particle's density. The kernel values of each pair are computed
+    once, in the multipliers' pass."""
+    grad = np.empty(index.shape[0])   # |grad W_ij| / r_ij per pair
+    corr = np.empty(index.shape[0])   # s_corr per pair
+    lam = _density_lambdas(p, start, index, fluid, h, rho0, relaxation, cohesion, corr_k, corr_dq, grad, corr)
+    dp = np.zeros((p.shape[0], 3))
+    for i in range(p.shape[0]):
+        if not fluid[i]:
+            continue
+        for k in range(start[i], start[i + 1]):
+            j = index[k]
+            lam_j = lam[j] if fluid[j] else 0.0
+            scale = (lam[i] + lam_j + corr[k]) * grad[k] / rho0
+            dp[i, 0] += scale * (p[i, 0] - p[j, 0])
+            dp[i, 1] += scale * (p[i, 1] - p[j, 1])
+            dp[i, 2] += scale * (p[i, 2] - p[j, 2])
+    return dp
+
+
+@njit(cache=True)
+def _density_lambdas(p, start, index, fluid, h, rho0, relaxation, cohesion, corr_k, corr_dq, grad, corr):
+    """The multipliers (N,); fills each fluid receiver's pairs' `grad` and `corr`."""
     n = p.shape[0]
     lam = np.zeros(n)
     h2, c6, cs = h * h, POLY6 / h**9, SPIKY / h**6
+    w_dq = poly6((corr_dq * h) ** 2, h)
     for i in range(n):
         if not fluid[i]:
             continue
@@ -120,8 +175,13 @@ def density_lambda(p, start, index, fluid, h, rho0, relaxation, cohesion):
             j = index[k]
             dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
             r2 = dx * dx + dy * dy + dz * dz
-            rho += poly6_fast(r2, h2, c6)
-            scale = spiky_scale(math.sqrt(r2), h, cs) / rho0
+            w = poly6_fast(r2, h2, c6)
+            rho += w
+            ratio = w / w_dq
+            ratio2 = ratio * ratio
+            corr[k] = -corr_k * ratio2 * ratio2
+            grad[k] = spiky_scale(math.sqrt(r2), h, cs)
+            scale = grad[k] / rho0
             gx += scale * dx
             gy += scale * dy
             gz += scale * dz
@@ -135,27 +195,21 @@ def density_lambda(p, start, index, fluid, h, rho0, relaxation, cohesion):
 
 
 @njit(cache=True)
-def density_delta(p, lam, start, index, fluid, h, rho0, corr_k, corr_dq):
-    """PBF position corrections of fluid particles, with the artificial pressure term s_corr."""
-    n = p.shape[0]
-    dp = np.zeros((n, 3))
-    w_dq = poly6((corr_dq * h) ** 2, h)
-    h2, c6, cs = h * h, POLY6 / h**9, SPIKY / h**6
+def contact_candidates(start, index, fluid, body):
+    """The neighbour pairs that can be contacts (different bodies, not both fluid), in CSR form: the
+    contact constraint then loops over these few pairs in every iteration, not over all neighbours."""
+    n = start.shape[0] - 1
+    out_start = np.zeros(n + 1, np.int64)
+    out_index = np.empty(index.shape[0], np.int64)
+    m = 0
     for i in range(n):
-        if not fluid[i]:
-            continue
         for k in range(start[i], start[i + 1]):
             j = index[k]
-            dx, dy, dz = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
-            r2 = dx * dx + dy * dy + dz * dz
-            ratio = poly6_fast(r2, h2, c6) / w_dq
-            s_corr = -corr_k * ratio * ratio * ratio * ratio
-            lam_j = lam[j] if fluid[j] else 0.0
-            scale = (lam[i] + lam_j + s_corr) * spiky_scale(math.sqrt(r2), h, cs) / rho0
-            dp[i, 0] += scale * dx
-            dp[i, 1] += scale * dy
-            dp[i, 2] += scale * dz
-    return dp
+            if not ((fluid[i] and fluid[j]) or body[i] == body[j]):
+                out_index[m] = j
+                m += 1
+        out_start[i + 1] = m
+    return out_start, out_index[:m]
 
 
 @njit(cache=True)
@@ -184,19 +238,55 @@ def contact_delta(p, start, index, fluid, body, inv_mass, distance):
 
 
 @njit(cache=True)
-def polar_rotation(a):
-    """The rotation of the polar decomposition A = R S, from the SVD (stable for flat clusters)."""
-    u, _, vt = np.linalg.svd(a)
-    r = u @ vt
-    if np.linalg.det(r) < 0.0:
-        u[:, 2] = -u[:, 2]
-        r = u @ vt
+def polar_rotation(a, quat, iterations=50, tolerance=1e-13):
+    """The rotation R of the polar decomposition A = R S: the rotation maximising trace(R^T A),
+    found by rotating `quat` (x, y, z, w; updated in place, the warm start) about
+    sum_c r_c x a_c / |sum_c r_c . a_c| until that step is below `tolerance` radians (the iteration
+    of Mueller et al. 2016). Always a rotation, also for flat or collinear clusters; warm-started from
+    the previous substep it converges in one or two steps, ~20x faster than an SVD.
+    """
+    r = np.empty((3, 3))
+    for _ in range(iterations):
+        _quat_to_matrix(quat, r)
+        ox = oy = oz = 0.0
+        dot = 0.0
+        for c in range(3):
+            ox += r[1, c] * a[2, c] - r[2, c] * a[1, c]
+            oy += r[2, c] * a[0, c] - r[0, c] * a[2, c]
+            oz += r[0, c] * a[1, c] - r[1, c] * a[0, c]
+            dot += r[0, c] * a[0, c] + r[1, c] * a[1, c] + r[2, c] * a[2, c]
+        scale = 1.0 / (abs(dot) + 1e-300)
+        ox, oy, oz = ox * scale, oy * scale, oz * scale
+        angle = math.sqrt(ox * ox + oy * oy + oz * oz)
+        if angle < tolerance:
+            break
+        half = 0.5 * angle
+        k = math.sin(half) / angle
+        dx, dy, dz, dw = ox * k, oy * k, oz * k, math.cos(half)
+        x, y, z, w = quat[0], quat[1], quat[2], quat[3]
+        quat[0] = dw * x + dx * w + dy * z - dz * y    # quat <- step * quat
+        quat[1] = dw * y - dx * z + dy * w + dz * x
+        quat[2] = dw * z + dx * y - dy * x + dz * w
+        quat[3] = dw * w - dx * x - dy * y - dz * z
+        norm = math.sqrt(quat[0] ** 2 + quat[1] ** 2 + quat[2] ** 2 + quat[3] ** 2)
+        for c in range(4):
+            quat[c] /= norm
+    _quat_to_matrix(quat, r)
     return r
 
 
 @njit(cache=True)
-def shape_match(p, group_start, group_index, group_rest, group_stiffness):
-    """Goal positions g = c + R q per group (Mueller et al. 2005).
+def _quat_to_matrix(q, out):
+    x, y, z, w = q[0], q[1], q[2], q[3]
+    out[0, 0], out[0, 1], out[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
+    out[1, 0], out[1, 1], out[1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
+    out[2, 0], out[2, 1], out[2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+
+
+@njit(cache=True)
+def shape_match(p, group_start, group_index, group_rest, group_stiffness, group_quats):
+    """Goal positions g = c + R q per group (Mueller et al. 2005); `group_quats` (G, 4) are each
+    group's last rotation, the warm start of `polar_rotation` (updated in place).
 
     -> corrections (N, 3) summed over groups, counts (N,), goals (M, 3), rotations (G, 3, 3).
     """
@@ -227,7 +317,7 @@ def shape_match(p, group_start, group_index, group_rest, group_stiffness):
                 m[0, c] += d0 * q
                 m[1, c] += d1 * q
                 m[2, c] += d2 * q
-        rot = polar_rotation(m)
+        rot = polar_rotation(m, group_quats[g])
         rotations[g] = rot
         s = group_stiffness[g]
         for k in range(a, b):
@@ -250,70 +340,100 @@ def plastic_creep(p, group_start, group_index, group_rest, rotations, threshold,
         if creep[g] <= 0.0:
             continue
         a, b = group_start[g], group_start[g + 1]
-        centre = np.zeros(3)
+        c0 = c1 = c2 = 0.0
         for k in range(a, b):
-            centre += p[group_index[k]]
-        centre /= b - a
-        local = np.zeros((b - a, 3))
+            i = group_index[k]
+            c0 += p[i, 0]
+            c1 += p[i, 1]
+            c2 += p[i, 2]
+        c0, c1, c2 = c0 / (b - a), c1 / (b - a), c2 / (b - a)
         strain2 = rest2 = 0.0
         for k in range(a, b):
-            d = p[group_index[k]] - centre
+            i = group_index[k]
+            d0, d1, d2 = p[i, 0] - c0, p[i, 1] - c1, p[i, 2] - c2
             for c in range(3):
-                local[k - a, c] = rotations[g, 0, c] * d[0] + rotations[g, 1, c] * d[1] + rotations[g, 2, c] * d[2]
-                strain2 += (local[k - a, c] - group_rest[k, c]) ** 2
+                local = rotations[g, 0, c] * d0 + rotations[g, 1, c] * d1 + rotations[g, 2, c] * d2
+                strain2 += (local - group_rest[k, c]) ** 2
                 rest2 += group_rest[k, c] ** 2
         if math.sqrt(strain2 / max(rest2, 1e-12)) <= threshold[g]:
             continue
-        mean = np.zeros(3)
+        m0 = m1 = m2 = 0.0
         for k in range(a, b):
+            i = group_index[k]
+            d0, d1, d2 = p[i, 0] - c0, p[i, 1] - c1, p[i, 2] - c2
             for c in range(3):
-                group_rest[k, c] += creep[g] * (local[k - a, c] - group_rest[k, c])
-                mean[c] += group_rest[k, c]
-        mean /= b - a
+                local = rotations[g, 0, c] * d0 + rotations[g, 1, c] * d1 + rotations[g, 2, c] * d2
+                group_rest[k, c] += creep[g] * (local - group_rest[k, c])
+            m0 += group_rest[k, 0]
+            m1 += group_rest[k, 1]
+            m2 += group_rest[k, 2]
+        m0, m1, m2 = m0 / (b - a), m1 / (b - a), m2 / (b - a)
         for k in range(a, b):
-            for c in range(3):
-                group_rest[k, c] -= mean[c]
+            group_rest[k, 0] -= m0
+            group_rest[k, 1] -= m1
+            group_rest[k, 2] -= m2
 
 
 @njit(cache=True)
 def collide(p, previous, lower, upper, centres, rotations, half_extents, box_motion, margin, friction):
     """Project particles out of the container faces and the kinematic boxes (enlarged by `margin`), and
-    damp their motion along the surface by `friction` (relative to a box's own motion)."""
+    damp their motion along the surface by `friction` (relative to a box's own motion).
+
+    Each particle meets the faces, then box 0, box 1, ...; particles are independent, so the loops run
+    box by box with the box's numbers held in locals.
+    """
     n = p.shape[0]
-    for i in range(n):
-        for a in range(3):
-            for side in range(2):
-                face = lower[a] if side == 0 else upper[a]
-                if math.isnan(face):
-                    continue
-                sign = 1.0 if side == 0 else -1.0
+    for a in range(3):
+        for side in range(2):
+            face = lower[a] if side == 0 else upper[a]
+            if math.isnan(face):
+                continue
+            sign = 1.0 if side == 0 else -1.0
+            for i in range(n):
                 depth = (face + sign * margin - p[i, a]) * sign
                 if depth > 0.0:
                     p[i, a] += sign * depth
                     for t in range(3):
                         if t != a:
                             p[i, t] -= friction * (p[i, t] - previous[i, t])
-        for s in range(centres.shape[0]):
-            rot = rotations[s]
-            local = rot.T @ (p[i] - centres[s])
-            best, axis = 1e30, -1
-            for a in range(3):
-                gap = half_extents[s, a] + margin - abs(local[a])
-                if gap <= 0.0:
-                    axis = -2
-                    break
-                if gap < best:
-                    best, axis = gap, a
-            if axis < 0:
-                continue
-            local[axis] += best if local[axis] >= 0.0 else -best
-            moved = previous[i] + box_motion[s]
-            p[i] = centres[s] + rot @ local
-            normal = np.ascontiguousarray(rot[:, axis])
-            slip = p[i] - moved
-            slip -= (slip @ normal) * normal
-            p[i] -= friction * slip
+    for s in range(centres.shape[0]):
+        _collide_box(p, previous, centres[s], rotations[s], half_extents[s], box_motion[s], margin, friction)
     return p
+
+
+@njit(cache=True)
+def _collide_box(p, previous, centre, rot, half, motion, margin, friction):
+    """Particles inside the box (enlarged by `margin`) move out through the nearest face; their slip
+    along that face relative to the box's motion is damped by `friction`."""
+    c0, c1, c2 = centre[0], centre[1], centre[2]
+    h0, h1, h2 = half[0] + margin, half[1] + margin, half[2] + margin
+    for i in range(p.shape[0]):
+        d0, d1, d2 = p[i, 0] - c0, p[i, 1] - c1, p[i, 2] - c2
+        l0 = rot[0, 0] * d0 + rot[1, 0] * d1 + rot[2, 0] * d2  # R^T (p - c)
+        g0 = h0 - abs(l0)
+        if g0 <= 0.0:
+            continue
+        l1 = rot[0, 1] * d0 + rot[1, 1] * d1 + rot[2, 1] * d2
+        g1 = h1 - abs(l1)
+        if g1 <= 0.0:
+            continue
+        l2 = rot[0, 2] * d0 + rot[1, 2] * d1 + rot[2, 2] * d2
+        g2 = h2 - abs(l2)
+        if g2 <= 0.0:
+            continue
+        axis, push = (0, g0 if l0 >= 0.0 else -g0) if g0 <= g1 and g0 <= g2 else \
+            (1, g1 if l1 >= 0.0 else -g1) if g1 <= g2 else (2, g2 if l2 >= 0.0 else -g2)
+        n0, n1, n2 = rot[0, axis], rot[1, axis], rot[2, axis]
+        p[i, 0] += push * n0
+        p[i, 1] += push * n1
+        p[i, 2] += push * n2
+        s0 = p[i, 0] - previous[i, 0] - motion[0]
+        s1 = p[i, 1] - previous[i, 1] - motion[1]
+        s2 = p[i, 2] - previous[i, 2] - motion[2]
+        along = s0 * n0 + s1 * n1 + s2 * n2
+        p[i, 0] -= friction * (s0 - along * n0)
+        p[i, 1] -= friction * (s1 - along * n1)
+        p[i, 2] -= friction * (s2 - along * n2)
 
 
 @njit(cache=True)

@@ -48,7 +48,7 @@ def _sum_per_receiver(values, receiver, n):
     return out
 
 
-def density_lambda(p, start, index, fluid, h, rho0, relaxation, cohesion):
+def _density_lambda(p, start, index, fluid, h, rho0, relaxation, cohesion):
     n = len(p)
     i, j = _pairs(start, index)
     d = p[i] - p[j]
@@ -62,7 +62,8 @@ def density_lambda(p, start, index, fluid, h, rho0, relaxation, cohesion):
     return np.where(fluid, -c / (sum_grad2 + relaxation), 0.0)
 
 
-def density_delta(p, lam, start, index, fluid, h, rho0, corr_k, corr_dq):
+def density_delta(p, start, index, fluid, h, rho0, relaxation, cohesion, corr_k, corr_dq):
+    lam = _density_lambda(p, start, index, fluid, h, rho0, relaxation, cohesion)
     i, j = _pairs(start, index)
     d = p[i] - p[j]
     r2 = (d**2).sum(1)
@@ -71,6 +72,14 @@ def density_delta(p, lam, start, index, fluid, h, rho0, corr_k, corr_dq):
     lam_j = np.where(fluid[j], lam[j], 0.0)
     terms = ((lam[i] + lam_j + s_corr) * spiky_scale(np.sqrt(r2), h) / rho0)[:, None] * d
     return np.where(fluid[:, None], _sum_per_receiver(terms, i, len(p)), 0.0)
+
+
+def contact_candidates(start, index, fluid, body):
+    i, j = _pairs(start, index)
+    keep = ~(fluid[i] & fluid[j]) & (body[i] != body[j])
+    out_start = np.zeros(len(start), np.int64)
+    np.cumsum(np.bincount(i[keep], minlength=len(start) - 1), out=out_start[1:])
+    return out_start, j[keep]
 
 
 def contact_delta(p, start, index, fluid, body, inv_mass, distance):
@@ -94,7 +103,8 @@ def polar_rotation(a):
     return r
 
 
-def shape_match(p, group_start, group_index, group_rest, group_stiffness):
+def shape_match(p, group_start, group_index, group_rest, group_stiffness, group_quats):
+    # group_quats (the kernel's warm start) is not needed: the SVD gives the rotation directly
     n, groups = len(p), len(group_start) - 1
     dp, count = np.zeros((n, 3)), np.zeros(n)
     goals, rotations = np.zeros((len(group_index), 3)), np.zeros((groups, 3, 3))

@@ -36,6 +36,11 @@ class SolverParams:
     cohesion: float = 0.0             # share of the density constraint that pulls (under-dense) particles together
     friction: float = 0.1             # at faces and boxes, per iteration
     max_speed: float = 10.0           # velocities are clamped here (m/s): no blow-up in any range
+    collision_margin: float | None = None  # particles keep this far from faces and boxes (default spacing / 2)
+
+    @property
+    def margin(self) -> float:
+        return self.spacing / 2 if self.collision_margin is None else self.collision_margin
 
     @property
     def fluid_rest(self) -> float:
@@ -132,6 +137,12 @@ class Solver:
         # s_corr enters beside the multipliers: give it their scale (1 / sum |grad C|^2 at rest)
         self.corr_k = params.corr_k * rho**2 / grad2
         self.goals = np.zeros((len(self.groups.index), 3))
+        self.group_quats = np.tile([0.0, 0.0, 0.0, 1.0], (self.groups.count, 1))  # rest shapes start unrotated
+        # pairs are needed for the fluid's kernel, or for contacts between bodies; one solid needs none
+        self.any_fluid = bool(self.fluid.any())
+        self.any_contacts = len(np.unique(self.body)) > 1  # within a body (a fluid is one) nothing collides
+        self.search_radius = max(params.kernel_radius, params.spacing) if self.any_fluid else \
+            params.spacing if self.any_contacts else None
 
     def step(self, x: np.ndarray, v: np.ndarray, boxes_from: Boxes, boxes_to: Boxes) -> tuple[np.ndarray, np.ndarray]:
         """One frame. Shapes: x, v (N, 3) -> (N, 3), (N, 3); boxes move linearly from `boxes_from` to `boxes_to`."""
@@ -148,25 +159,32 @@ class Solver:
         v = v.copy()
         v[:, 1] += p_.gravity * dt
         p = x + v * dt
-        start, index = k.neighbors(p, max(h, p_.spacing))
+        if self.search_radius is None:
+            start, index = np.zeros(len(p) + 1, np.int64), np.zeros(0, np.int64)
+        else:
+            start, index = k.neighbors(p, self.search_radius)
         rotations = quat_matrices(boxes_to.quats) if len(boxes_to.quats) else np.zeros((0, 3, 3))
         motion = boxes_to.centres - boxes_from.centres
-        any_fluid = bool(self.fluid.any())
-        for _ in range(p_.iterations):
-            dp = np.zeros_like(p)
-            if any_fluid:
-                lam = k.density_lambda(p, start, index, self.fluid, h, self.rho0, self.epsilon, p_.cohesion)
-                dp += k.density_delta(p, lam, start, index, self.fluid, h, self.rho0, self.corr_k, p_.corr_dq)
-            contact, count = k.contact_delta(p, start, index, self.fluid, self.body, self.inv_mass, p_.spacing)
-            p = p + dp + contact / np.maximum(count, 1.0)[:, None]
+        if self.any_contacts:
+            contact_start, contact_index = k.contact_candidates(start, index, self.fluid, self.body)
+        for _ in range(p_.iterations):  # p is this substep's own array: corrections apply in place
+            if self.any_fluid:
+                p += k.density_delta(p, start, index, self.fluid, h, self.rho0, self.epsilon, p_.cohesion,
+                                     self.corr_k, p_.corr_dq)
+            if self.any_contacts:
+                contact, count = k.contact_delta(p, contact_start, contact_index, self.fluid, self.body, self.inv_mass,
+                                                 p_.spacing)
+                p += contact / np.maximum(count, 1.0)[:, None]
             if g.count:
-                match, count, _, _ = k.shape_match(p, g.start, g.index, g.rest, g.stiffness)
-                p = p + match / np.maximum(count, 1.0)[:, None]
-            p = k.collide(p.copy(), x, self.lower, self.upper, boxes_to.centres, rotations, boxes_to.half_extents,
-                          motion, p_.spacing / 2, p_.friction)
+                match, count, _, _ = k.shape_match(p, g.start, g.index, g.rest, g.stiffness, self.group_quats)
+                p += match / np.maximum(count, 1.0)[:, None]
+            p = k.collide(p, x, self.lower, self.upper, boxes_to.centres, rotations, boxes_to.half_extents,
+                          motion, p_.margin, p_.friction)
         if g.count:
             p = self._finish_groups(p)
-        v = k.xsph((p - x) / dt, p, start, index, self.fluid, h, p_.viscosity)
+        v = (p - x) / dt
+        if self.any_fluid and p_.viscosity > 0:
+            v = k.xsph(v, p, start, index, self.fluid, h, p_.viscosity)
         speed = np.linalg.norm(v, axis=1, keepdims=True)
         v = v * np.minimum(1.0, p_.max_speed / np.maximum(speed, 1e-12))
         return p, v
@@ -174,7 +192,7 @@ class Solver:
     def _finish_groups(self, p: np.ndarray) -> np.ndarray:
         """Rigid groups land exactly on their goals; plastic clusters creep towards their current shape."""
         g = self.groups
-        _, _, goals, rotations = self.k.shape_match(p, g.start, g.index, g.rest, g.stiffness)
+        _, _, goals, rotations = self.k.shape_match(p, g.start, g.index, g.rest, g.stiffness, self.group_quats)
         self.goals = goals
         rigid_member = np.repeat(g.rigid, np.diff(g.start))
         p[g.index[rigid_member]] = goals[rigid_member]

@@ -19,26 +19,31 @@ def solver_for(env: DictConfig, fluid, body, groups: ShapeGroups | None, scale: 
     sim = env.simulator
     params = SolverParams(dt=float(env.dt), iterations=int(sim.iterations), spacing=float(sim.spacing) / scale,
                           viscosity=float(sim.viscosity), friction=float(sim.friction),
-                          cohesion=float(sim.get("cohesion", 0.0)),
-                          fluid_spacing=None if sim.get("fluid_spacing") is None else float(sim.fluid_spacing) / scale)
+                          cohesion=float(sim.get("cohesion", 0.0)), corr_k=float(sim.get("corr_k", 0.1)),
+                          fluid_spacing=None if sim.get("fluid_spacing") is None else float(sim.fluid_spacing) / scale,
+                          collision_margin=None if sim.get("collision_margin") is None
+                          else float(sim.collision_margin) / scale)
     lower = [np.nan if f is None else float(f) for f in env.boundary.lower]
     upper = [np.nan if f is None else float(f) for f in env.boundary.upper]
     return Solver(params, fluid, body, groups, lower=lower, upper=upper, backend=backend)
 
 
 def simulate(solver: Solver, x: np.ndarray, frames: int, warmup: int,
-             boxes_at: Callable[[int], Boxes] = lambda t: Boxes.none(), record_rest: bool = False):
-    """Run `warmup` frames, then record `frames` frames (frame t's boxes from `boxes_at(t)`).
+             boxes_at: Callable[[int], Boxes] = lambda t: Boxes.none(), record_rest: bool = False,
+             v: np.ndarray | None = None):
+    """Run `warmup` frames, then record `frames` frames (frame t's boxes from `boxes_at(t)`), starting
+    from velocities `v` (zero when None).
 
     -> positions (T, N, 3) float32, rest (T, N, 3) float32 or None, and the velocity of frame 0,
-    (p_0 - p_-1) / dt from the last warm-up frame (zero without warm-up), (N, 3) float32.
+    (p_0 - p_-1) / dt from the last warm-up frame (`v` without warm-up), (N, 3) float32.
     """
-    v = np.zeros_like(x)
+    v = np.zeros_like(x) if v is None else np.asarray(v, float)
+    first = v
     previous = x
     for t in range(-warmup, 0):
         previous = x
         x, v = solver.step(x, v, boxes_at(t), boxes_at(t))
-    first_velocity = ((x - previous) / solver.params.dt).astype(np.float32)
+    first_velocity = ((x - previous) / solver.params.dt if warmup else first).astype(np.float32)
     positions = np.zeros((frames,) + x.shape, np.float32)
     rest = np.zeros_like(positions) if record_rest else None
     for t in range(frames):

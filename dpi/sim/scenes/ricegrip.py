@@ -47,7 +47,9 @@ def simulate_rollout(env: DictConfig, rng: np.random.Generator, scale: float, ba
     r, sim = env.randomization, env.simulator
     spacing = float(sim.spacing) / scale
     dims = [int(round(rng.integers(r.dims[0], r.dims[1] + 1) * scale)) for _ in range(3)]
-    x = lattice(dims, spacing, [-(dims[0] - 1) * spacing / 2, spacing / 2, -(dims[2] - 1) * spacing / 2])
+    margin = sim.get("collision_margin")  # the cuboid rests on the floor from frame 0
+    floor = spacing / 2 if margin is None else float(margin) / scale
+    x = lattice(dims, spacing, [-(dims[0] - 1) * spacing / 2, floor, -(dims[2] - 1) * spacing / 2])
     params = {name: uniform(rng, r[name]) for name in ("cluster_stiffness", "cluster_plastic_threshold",
                                                       "cluster_plastic_creep")}
     groups = ShapeGroups()
