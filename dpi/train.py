@@ -19,6 +19,8 @@ from dpi.errors import UserError, exit_on_user_error
 from dpi.evaluate import evaluate_split
 from dpi.scene import Scene
 
+GENERATE_CONFIG = Path(__file__).resolve().parents[1] / "conf" / "generate.yaml"
+
 
 def _children(group: DictConfig | None) -> list:
     """Instantiate the named children of a logger or callbacks group (a null child is switched off)."""
@@ -34,8 +36,8 @@ def ensure_data(cfg: DictConfig) -> None:
         from dpi.generate import generate
 
         print(f"no rollout files in {folder}: simulating {cfg.bootstrap_rollouts} rollouts", flush=True)
-        settings = OmegaConf.create({"n_rollouts": int(cfg.bootstrap_rollouts), "valid_fraction": 0.1, "workers": 1,
-                                     "shard": 0, "num_shards": 1, "particle_scale": 1.0, "backend": "numba"})
+        settings = OmegaConf.load(GENERATE_CONFIG).generate  # the generator's own defaults
+        settings.n_rollouts = int(cfg.bootstrap_rollouts)
         generate(OmegaConf.create({"env": OmegaConf.to_container(cfg.env, resolve=True), "seed": int(cfg.seed),
                                    "paths": {"data_dir": str(cfg.paths.data_dir)}, "generate": settings}))
         return

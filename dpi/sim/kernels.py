@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 
 POLY6 = 315.0 / (64.0 * math.pi)
-REACH = 2  # the neighbour search's cells are radius / REACH wide
+REACH = 2  # cells radius / REACH wide: 42% fewer candidates than REACH = 1 (in the scenes as fast or faster)
 SPIKY = -45.0 / math.pi
 
 
@@ -49,9 +49,8 @@ def neighbors(p: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
 
     Cells of side radius / REACH get a linear key with z fastest, so the 2 REACH + 1 cells of a row
     are one run of the particles sorted by key: (2 REACH + 1)^2 runs per particle, found in a table of
-    cell starts (or by binary search when the particles spread over too many cells for a table). Half-
-    radius cells test 42% fewer candidates than radius cells. No hashing, no duplicate cells, no
-    per-particle allocation.
+    cell starts (or by binary search when the particles spread over too many cells for a table). No
+    hashing, no duplicate cells, no per-particle allocation.
     """
     n = p.shape[0]
     start = np.zeros(n + 1, np.int64)
