@@ -298,15 +298,7 @@ def shape_match(p, group_start, group_index, group_rest, group_stiffness, group_
     m = np.zeros((3, 3))
     for g in range(groups):
         a, b = group_start[g], group_start[g + 1]
-        cx = cy = cz = 0.0
-        for k in range(a, b):
-            i = group_index[k]
-            cx += p[i, 0]
-            cy += p[i, 1]
-            cz += p[i, 2]
-        cx /= b - a
-        cy /= b - a
-        cz /= b - a
+        cx, cy, cz = _group_centre(p, group_index, a, b)
         m[:, :] = 0.0
         for k in range(a, b):
             i = group_index[k]
@@ -332,6 +324,18 @@ def shape_match(p, group_start, group_index, group_rest, group_stiffness, group_
 
 
 @njit(cache=True)
+def _group_centre(p, group_index, a, b):
+    """Mean position of the members group_index[a:b]. -> (x, y, z)."""
+    cx = cy = cz = 0.0
+    for k in range(a, b):
+        i = group_index[k]
+        cx += p[i, 0]
+        cy += p[i, 1]
+        cz += p[i, 2]
+    return cx / (b - a), cy / (b - a), cz / (b - a)
+
+
+@njit(cache=True)
 def plastic_creep(p, group_start, group_index, group_rest, rotations, threshold, creep):
     """Where a cluster's strain |R^T (p - c) - q| / |q| exceeds its threshold, its rest shape q moves
     by `creep` of the way to the current shape (then is re-centred). Updates group_rest in place."""
@@ -339,13 +343,7 @@ def plastic_creep(p, group_start, group_index, group_rest, rotations, threshold,
         if creep[g] <= 0.0:
             continue
         a, b = group_start[g], group_start[g + 1]
-        c0 = c1 = c2 = 0.0
-        for k in range(a, b):
-            i = group_index[k]
-            c0 += p[i, 0]
-            c1 += p[i, 1]
-            c2 += p[i, 2]
-        c0, c1, c2 = c0 / (b - a), c1 / (b - a), c2 / (b - a)
+        c0, c1, c2 = _group_centre(p, group_index, a, b)
         strain2 = rest2 = 0.0
         for k in range(a, b):
             i = group_index[k]

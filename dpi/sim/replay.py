@@ -15,7 +15,7 @@ from dpi.errors import UserError
 from dpi.io.rollouts import Rollout
 from dpi.scene import Material
 from dpi.sim.scenes.common import simulate, solver_for
-from dpi.sim.scenes.ricegrip import soft_clusters
+from dpi.sim.scenes.ricegrip import add_plastic_clusters
 from dpi.sim.solver import Boxes, ShapeGroups
 
 PLASTIC_PARAMS = ("cluster_stiffness", "cluster_plastic_threshold", "cluster_plastic_creep")
@@ -34,15 +34,10 @@ def shape_groups(env: DictConfig, x: np.ndarray, material: np.ndarray, instance:
             missing = [name for name in PLASTIC_PARAMS if name not in attrs]
             if missing:
                 raise UserError(f"replay: a plastic object needs the rollout attributes {', '.join(missing)}")
-            sim = env.simulator
-            spacing = float(sim.spacing)
-            points = x[members]
-            dims = np.ceil((points.max(0) - points.min(0)) / spacing).astype(int) + 1
-            for cluster in soft_clusters(points, dims, spacing, int(sim.cluster_spacing),
-                                         float(sim.cluster_radius) * spacing):
-                groups.add(members[cluster], x, float(attrs["cluster_stiffness"]), rigid=False,
-                           threshold=float(attrs["cluster_plastic_threshold"]),
-                           creep=float(attrs["cluster_plastic_creep"]))
+            spacing = float(env.simulator.spacing)
+            extent = x[members].max(0) - x[members].min(0)
+            dims = np.ceil(extent / spacing).astype(int) + 1
+            add_plastic_clusters(groups, x, members, dims, spacing, env.simulator, attrs)
     return groups
 
 

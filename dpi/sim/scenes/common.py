@@ -15,14 +15,21 @@ def lattice(dims, spacing: float, origin) -> np.ndarray:
     return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3) + np.asarray(origin, float)
 
 
-def solver_for(env: DictConfig, fluid, body, groups: ShapeGroups | None, scale: float, backend: str) -> Solver:
+def solver_params(env: DictConfig, scale: float) -> SolverParams:
+    """The env's `simulator` block as SolverParams; lengths shrink with the particle scale."""
     sim = env.simulator
-    params = SolverParams(dt=float(env.dt), iterations=int(sim.iterations), spacing=float(sim.spacing) / scale,
-                          viscosity=float(sim.viscosity), friction=float(sim.friction),
-                          cohesion=float(sim.get("cohesion", 0.0)), corr_k=float(sim.get("corr_k", 0.1)),
-                          fluid_spacing=None if sim.get("fluid_spacing") is None else float(sim.fluid_spacing) / scale,
-                          collision_margin=None if sim.get("collision_margin") is None
-                          else float(sim.collision_margin) / scale)
+
+    def length(key: str) -> float | None:
+        return None if sim.get(key) is None else float(sim[key]) / scale
+
+    return SolverParams(dt=float(env.dt), iterations=int(sim.iterations), spacing=float(sim.spacing) / scale,
+                        viscosity=float(sim.viscosity), friction=float(sim.friction),
+                        cohesion=float(sim.get("cohesion", 0.0)), corr_k=float(sim.get("corr_k", 0.1)),
+                        fluid_spacing=length("fluid_spacing"), collision_margin=length("collision_margin"))
+
+
+def solver_for(env: DictConfig, fluid, body, groups: ShapeGroups | None, scale: float, backend: str) -> Solver:
+    params = solver_params(env, scale)
     lower = [np.nan if f is None else float(f) for f in env.boundary.lower]
     upper = [np.nan if f is None else float(f) for f in env.boundary.upper]
     return Solver(params, fluid, body, groups, lower=lower, upper=upper, backend=backend)

@@ -8,7 +8,7 @@ from omegaconf import DictConfig
 
 from dpi.graph.hierarchy import kmeans
 from dpi.io.rollouts import Rollout
-from dpi.sim.scenes.common import lattice, simulate, solver_for, uniform
+from dpi.sim.scenes.common import lattice, simulate, solver_for, solver_params, uniform
 from dpi.sim.solver import Boxes, ShapeGroups
 
 
@@ -21,6 +21,16 @@ def soft_clusters(x: np.ndarray, dims, spacing: float, every: int, radius: float
         if len(members) >= 4:
             clusters.append(members)
     return clusters
+
+
+def add_plastic_clusters(groups: ShapeGroups, x: np.ndarray, members: np.ndarray, dims, spacing: float,
+                         sim: DictConfig, params: dict) -> None:
+    """The overlapping soft clusters of the plastic body x[members] (lattice `dims` at `spacing`), with
+    the cluster parameters `params` (cluster_stiffness, cluster_plastic_threshold, cluster_plastic_creep)."""
+    for cluster in soft_clusters(x[members], dims, spacing, int(sim.cluster_spacing),
+                                 float(sim.cluster_radius) * spacing):
+        groups.add(members[cluster], x, float(params["cluster_stiffness"]), rigid=False,
+                   threshold=float(params["cluster_plastic_threshold"]), creep=float(params["cluster_plastic_creep"]))
 
 
 def finger_poses(env: DictConfig, offset: float, angle: float, gap: float, frames: int):
@@ -47,15 +57,12 @@ def simulate_rollout(env: DictConfig, rng: np.random.Generator, scale: float, ba
     r, sim = env.randomization, env.simulator
     spacing = float(sim.spacing) / scale
     dims = [int(round(rng.integers(r.dims[0], r.dims[1] + 1) * scale)) for _ in range(3)]
-    margin = sim.get("collision_margin")  # the cuboid rests on the floor from frame 0
-    floor = spacing / 2 if margin is None else float(margin) / scale
+    floor = solver_params(env, scale).margin  # the cuboid rests on the floor from frame 0
     x = lattice(dims, spacing, [-(dims[0] - 1) * spacing / 2, floor, -(dims[2] - 1) * spacing / 2])
     params = {name: uniform(rng, r[name]) for name in ("cluster_stiffness", "cluster_plastic_threshold",
                                                       "cluster_plastic_creep")}
     groups = ShapeGroups()
-    for members in soft_clusters(x, dims, spacing, int(sim.cluster_spacing), float(sim.cluster_radius) * spacing):
-        groups.add(members, x, params["cluster_stiffness"], rigid=False,
-                   threshold=params["cluster_plastic_threshold"], creep=params["cluster_plastic_creep"])
+    add_plastic_clusters(groups, x, np.arange(len(x)), dims, spacing, sim, params)
     offset, angle, gap = uniform(rng, r.grip_offset), uniform(rng, (0.0, 2 * math.pi)), uniform(rng, r.grip_gap)
     frames = int(env.frames)
     centres, quats = finger_poses(env, offset, angle, gap, frames)
