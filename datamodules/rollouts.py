@@ -73,16 +73,18 @@ class RolloutSamples(Dataset):
         if rf.has(i, "velocities"):
             velocities = torch.from_numpy(rf.frames(i, "velocities", t - h, t + 2))
         if rf.has(i, "shape_positions"):
-            shape_velocities, shape_positions = window("shape_positions")
+            # the shapes' motion over steps t-H .. t (dpi.io.rollouts.step_velocities); a target's is not read
+            frames = torch.from_numpy(rf.frames(i, "shape_positions", t - h, t + 2))
+            shape_motion, shape_positions = torch.diff(frames, dim=0) / dt, frames[-2:]
             shape_quats = torch.from_numpy(rf.frames(i, "shape_quats", t, t + 2))
         else:
-            shape_velocities, shape_positions, shape_quats = torch.zeros(h + 2, 0, 3), torch.zeros(2, 0, 3), torch.zeros(2, 0, 4)
+            shape_motion, shape_positions, shape_quats = torch.zeros(h + 1, 0, 3), torch.zeros(2, 0, 3), torch.zeros(2, 0, 4)
         rest = window("rest_positions") if self.builder.scene.has_plastic else None
 
         def state(k: int) -> FrameState:
             return FrameState(
                 positions=positions[k], velocities=velocities[k:k + h + 1].transpose(0, 1),
-                shape_positions=shape_positions[k], shape_velocities=shape_velocities[k:k + h + 1].transpose(0, 1),
+                shape_positions=shape_positions[k], shape_velocities=shape_motion.transpose(0, 1),
                 shape_quats=shape_quats[k],
                 rest_positions=None if rest is None else rest[1][k],
                 rest_velocities=None if rest is None else rest[0][k:k + h + 1].transpose(0, 1),

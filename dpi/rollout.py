@@ -9,7 +9,7 @@ import numpy as np
 import torch
 
 from dpi.graph.builder import FrameState, GraphBuilder
-from dpi.io.rollouts import Rollout, derive_velocities
+from dpi.io.rollouts import Rollout, derive_velocities, step_velocities
 from dpi.model.motion import next_positions
 
 
@@ -45,7 +45,7 @@ def rollout_model(model: torch.nn.Module, builder: GraphBuilder, rollout: Rollou
         else torch.from_numpy(rollout.shape_positions)
     shape_quats = torch.zeros(rollout.num_frames, 0, 4) if rollout.shape_quats is None \
         else torch.from_numpy(rollout.shape_quats)
-    shape_velocities = torch.from_numpy(derive_velocities(shape_positions.numpy(), dt))
+    shape_velocities = torch.from_numpy(step_velocities(shape_positions.numpy(), dt))
     positions = torch.from_numpy(rollout.positions).clone()
     velocities = torch.from_numpy(rollout.particle_velocities(dt)[: h + 1]).clone()     # (H + 1, N, 3)
     rest = rest_velocities = None

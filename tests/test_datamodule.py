@@ -6,6 +6,9 @@ from hydra.utils import instantiate
 from dpi.errors import RolloutFileError
 from dpi.graph import NodeType
 from dpi.io.rollouts import RolloutFile
+from dpi.model.motion import velocity_targets
+from dpi.model.normalizer import Normalizer
+from dpi.rollout import rollout_model
 from tests.conftest import compose_config
 
 
@@ -57,7 +60,41 @@ def test_samples_hold_the_state_and_next_positions(imported_data, tmp_path):
         np.testing.assert_allclose(graph.vel[:n, k].numpy(), expected, rtol=1e-5, atol=1e-5)
         expected_rest = (rollout.rest_positions[frame] - rollout.rest_positions[frame - 1]) / dt
         np.testing.assert_allclose(graph.rest_vel[:n, k].numpy(), expected_rest, rtol=1e-5, atol=1e-5)
+        # the fingers' motion over each step, up to the one being predicted (their control input)
+        expected_shapes = (rollout.shape_positions[frame + 1] - rollout.shape_positions[frame]) / dt
+        np.testing.assert_allclose(graph.vel[n:n + 2, k].numpy(), expected_shapes, rtol=1e-5, atol=1e-5)
     assert set(dm.stats) >= {"position", "velocity", "rest_position", "rest_velocity"}
+
+
+class RecordingModel(torch.nn.Module):
+    """Stands in for a model in a rollout: predicts the true motion (so the rollout stays on the
+    ground truth) and keeps the graph of every step."""
+
+    def __init__(self, dataset, normalizer, dt):
+        super().__init__()
+        self.dataset, self.normalizer, self.dt, self.graphs = dataset, normalizer, dt, []
+
+    def forward(self, graph):
+        t = len(self.graphs) + self.dataset.history
+        self.graphs.append(graph)
+        sample = self.dataset[self.dataset.index.index((0, t))]
+        graph.target_pos, graph.target_rest_pos = sample.target_pos, sample.target_rest_pos
+        return velocity_targets(graph, self.normalizer, self.dt, plastic=True)
+
+
+def test_a_rollout_reads_the_graphs_training_reads(imported_data, tmp_path):
+    dm = datamodule("ricegrip", imported_data, tmp_path)
+    dataset = dm.datasets["valid"]
+    with RolloutFile(imported_data / "ricegrip" / "valid.h5") as f:
+        rollout = f.rollout(0)
+    model = RecordingModel(dataset, Normalizer(dm.stats), 1 / 60)
+    rollout_model(model, dm.builder, rollout, 1 / 60)
+    h = dm.scene.history
+    assert len(model.graphs) == rollout.num_frames - 1 - h
+    for t in (h, 20, rollout.num_frames - 2):
+        sample = dataset[dataset.index.index((0, t))]
+        for key in ("edge_index", "relation_type", "pos", "vel", "rest_pos", "rest_vel", "quat"):
+            torch.testing.assert_close(model.graphs[t - h][key], sample[key], rtol=1e-4, atol=1e-4)
 
 
 def test_recorded_velocities_are_used_where_the_file_has_them(imported_data, tmp_path):

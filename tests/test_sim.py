@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from dpi.sim import kernels, reference
 from dpi.sim.scenes import SCENES
@@ -74,7 +75,7 @@ def densities(positions, simulator):
 @pytest.fixture(scope="module")
 def rollouts():
     out = {}
-    for env in ("fluidfall", "boxbath", "ricegrip"):
+    for env in ("fluidfall", "boxbath", "fluidshake", "ricegrip"):
         cfg = compose_config("train", [f"env={env}"])
         out[env] = (cfg.env, SCENES[env].simulate_rollout(cfg.env, np.random.default_rng(7), 1.0, "numba"))
     return out
@@ -113,6 +114,17 @@ def test_fluid_density_stays_bounded_after_settling(rollouts):
         assert densities(rollout.positions[frame][fluid], cfg.simulator).max() < 1.1
 
 
+@pytest.mark.parametrize("env", ["fluidfall", "boxbath", "fluidshake"])
+def test_fluid_particles_do_not_clump(env, rollouts):
+    """Where the fluid is under-dense (surfaces, corners) the density constraint does not push; the
+    artificial pressure must keep particles from sliding onto each other (FluidShake's corners did)."""
+    cfg, rollout = rollouts[env]
+    fluid = rollout.positions[-1][rollout.material == 0]
+    nearest = cKDTree(fluid).query(fluid, 2)[0][:, 1]
+    rest = float(cfg.simulator.get("fluid_spacing") or cfg.simulator.spacing)
+    assert (nearest < 0.1 * rest).mean() < 0.03
+
+
 def test_energy_does_not_grow_without_input(rollouts):
     cfg, rollout = rollouts["fluidfall"]
     p = rollout.positions.astype(np.float64)
@@ -121,6 +133,19 @@ def test_energy_does_not_grow_without_input(rollouts):
     # velocities here are finite differences of stored positions: allow their noise, 0.1% of the start
     assert (np.diff(energy) < 1e-3 * energy[0]).all()
     assert energy[-1] < 0.9 * energy[0]
+
+
+def test_damping_gives_a_terminal_speed():
+    params = SolverParams(damping=20.0)
+    solver = Solver(params, np.ones(1, bool), np.zeros(1, np.int64), backend="numpy")
+    x, v = np.array([[0.0, 100.0, 0.0]]), np.zeros((1, 3))
+    for _ in range(120):  # 2 s, ten time constants
+        x, v = solver.step(x, v, Boxes.none(), Boxes.none())
+    dt = params.dt / params.substeps
+    decay = np.exp(-params.damping * dt)
+    terminal = params.gravity * dt * decay / (1 - decay)  # the fixed point of v = (v + g dt) decay
+    np.testing.assert_allclose(v[0], [0.0, terminal, 0.0], rtol=1e-6, atol=1e-12)
+    assert 0.9 < terminal / (params.gravity / params.damping) < 1.0  # g / damping as dt -> 0
 
 
 def test_the_grip_leaves_a_dent(rollouts):

@@ -18,16 +18,21 @@ boundary: {lower: [null, 0.0, null], upper: [null, null, null]}
 randomization:
   small_drop: {cube: 4, centre_low: [0.20, 0.15, 0.10], centre_high: [0.30, 0.70, 0.25]}
   large_drop: {cube: 5, centre_low: [0.28, 0.15, 0.15], centre_high: [0.33, 0.70, 0.25]}
-  spacing: 0.0275            # metres between particles in a drop (FleX's rest distance)
+  spacing: 0.03              # metres between particles of a drop when emitted (FleX's frame 0: 0.0303)
   viscosity: [0.0, 0.0]
-# Simulator settings (dpi.generate): FleX-like position-based fluids.
+# Simulator settings (dpi.generate): FleX-like position-based fluids. FleX's drops fall at a nearly
+# constant 0.45-0.6 m/s (read off the reference rollouts), so its scene damps velocities: damping 20/s
+# gives a terminal speed of 0.45 m/s (g / 20 less the substeps' discretisation). With it, benchmarks/compare_flex.py (replay) has every
+# FluidFall figure within 25% of FleX.
 simulator:
-  spacing: 0.0275            # rest distance (FleX's fluid rest distance in the reference rollouts)
-  iterations: 4
-  fluid_spacing: 0.03        # the fluid's rest distance (FleX's drops settle at about 0.03)
-  viscosity: 0.3             # XSPH: the paper's drops are viscous
-  cohesion: 0.1              # keeps the drops together (benchmarks/compare_flex.py)
-  friction: 0.1
+  spacing: 0.0275            # contact distance between particles
+  iterations: 6
+  fluid_spacing: 0.033       # the fluid's rest distance (density): FleX's neighbour counts
+  viscosity: 0.2             # XSPH: the paper's drops are viscous
+  cohesion: 0.0
+  damping: 20.0              # 1/s
+  friction: 1.0              # the drops stick where they land (FleX's centre-of-mass travel)
+  collision_margin: 0.01     # FleX's lowest particles sit on the floor
   warmup_frames: 5           # simulated before frame 0 (as the release did), so frame 0 already moves
 # How the original per-frame layout stores this scene (for dpi.io.import_dpinet).
 original_layout:

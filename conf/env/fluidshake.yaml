@@ -28,8 +28,8 @@ randomization:
   shake_spring: 0.1
 simulator:
   spacing: 0.05              # particles keep half this from the walls
-  fluid_spacing: 0.046       # with no artificial pressure: FleX's spacing and neighbour counts (compare_flex)
-  corr_k: 0.0
+  fluid_spacing: 0.046       # FleX's spacing and neighbour counts (compare_flex)
+  corr_k: 0.05               # a little artificial pressure: without it particles clump in the corners (pairs at 0 m)
   iterations: 4
   viscosity: 0.01
   friction: 0.05

@@ -52,7 +52,7 @@ class FrameState:
     positions: torch.Tensor                  # (N, 3)
     velocities: torch.Tensor                 # (N, H + 1, 3), oldest first
     shape_positions: torch.Tensor            # (S, 3)
-    shape_velocities: torch.Tensor           # (S, H + 1, 3)
+    shape_velocities: torch.Tensor           # (S, H + 1, 3), motion over steps t-H .. t (see step_velocities)
     shape_quats: torch.Tensor                # (S, 4)
     rest_positions: torch.Tensor | None = None   # (N, 3), plastic scenes
     rest_velocities: torch.Tensor | None = None  # (N, H + 1, 3)

@@ -85,6 +85,19 @@ def derive_velocities(positions: np.ndarray, dt: float) -> np.ndarray:
     return velocities
 
 
+def step_velocities(positions: np.ndarray, dt: float) -> np.ndarray:
+    """(T, ..., 3) -> (T, ..., 3): u_t = (p_{t+1} - p_t) / dt, the motion over step t; u_{T-1} = u_{T-2}.
+
+    A kinematic shape's motion over the step being predicted is the control input (where the
+    fingers or the shaken box go next), so the model reads it rather than the past motion.
+    """
+    velocities = np.zeros_like(positions)
+    if len(positions) > 1:
+        velocities[:-1] = (positions[1:] - positions[:-1]) / dt
+        velocities[-1] = velocities[-2]
+    return velocities
+
+
 def check_rollout(arrays: dict[str, np.ndarray], where: str) -> None:
     """Raise RolloutFileError naming `where` and the field if the arrays break the schema."""
     for name in REQUIRED:

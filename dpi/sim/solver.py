@@ -26,6 +26,7 @@ class SolverParams:
     substeps: int = 2
     iterations: int = 4
     gravity: float = -9.8
+    damping: float = 0.0              # 1/s: velocities decay as exp(-damping t) (FleX's damping; drag on the drops)
     spacing: float = 0.05             # particle rest distance: contacts between bodies, faces, boxes
     fluid_spacing: float | None = None  # the fluid's rest distance (density), when not `spacing`
     kernel_scale: float = 2.0         # fluid kernel radius / fluid rest distance
@@ -158,6 +159,8 @@ class Solver:
         h = p_.kernel_radius
         v = v.copy()
         v[:, 1] += p_.gravity * dt
+        if p_.damping > 0:
+            v *= math.exp(-p_.damping * dt)
         p = x + v * dt
         if self.search_radius is None:
             start, index = np.zeros(len(p) + 1, np.int64), np.zeros(0, np.int64)

@@ -10,7 +10,7 @@ from dpi.sim.scenes.common import lattice, simulate, solver_for
 
 def simulate_rollout(env: DictConfig, rng: np.random.Generator, scale: float, backend: str) -> Rollout:
     r = env.randomization
-    spacing = float(env.simulator.spacing) / scale
+    spacing = float(r.spacing) / scale
     drops = []
     for name in ("small_drop", "large_drop"):
         side = int(round(r[name].cube * scale))
