@@ -14,17 +14,14 @@ from dpi.graph.data import NodeType, ParticleGraph, RelationType
 from dpi.model.motion import velocity_targets
 
 
-def add_input_noise(graph: ParticleGraph, std: float, dt: float, position_std: float = 0.0) -> ParticleGraph:
+def add_input_noise(graph: ParticleGraph, std: float, dt: float) -> ParticleGraph:
     """Random-walk noise on the particles' velocity history (std `std` at the last frame), carried into
-    their positions at t, as in GNS, plus independent position jitter of std `position_std`; targets
-    then point from the noisy to the true next position, so the model learns to undo such errors
-    (particles pushed too close together move apart)."""
+    their positions at t, as in GNS; targets then point from the noisy to the true next position."""
     particles = graph.node_type == NodeType.PARTICLE
     frames = graph.vel.shape[1]
     walk = (torch.randn_like(graph.vel[particles]) * (std / math.sqrt(frames))).cumsum(1)
-    jitter = torch.randn_like(graph.pos[particles]) * position_std
     graph.vel = graph.vel.index_put((particles,), graph.vel[particles] + walk)
-    graph.pos = graph.pos.index_put((particles,), graph.pos[particles] + walk[:, -1] * dt + jitter)
+    graph.pos = graph.pos.index_put((particles,), graph.pos[particles] + walk[:, -1] * dt)
     leaf_to_root = graph.edge_index[:, graph.relation_type == RelationType.LEAF_TO_ROOT]
     if leaf_to_root.shape[1]:  # roots sit at their (now noisy) particles' mean
         leaf, root = leaf_to_root
@@ -44,8 +41,7 @@ class DynamicsTask(pl.LightningModule):
     """
 
     def __init__(self, env: dict, model: dict, stats: dict, lr: float = 1e-4, lr_factor: float = 0.8,
-                 lr_patience: int = 3, velocity_noise: float = 0.0, position_noise: float = 0.0,
-                 rollouts_per_validation: int = 1):
+                 lr_patience: int = 3, velocity_noise: float = 0.0, rollouts_per_validation: int = 1):
         super().__init__()
         self.save_hyperparameters()
         self.model = instantiate({**model, "_partial_": False}, env=env, stats=stats, velocity_noise=velocity_noise)
@@ -59,8 +55,8 @@ class DynamicsTask(pl.LightningModule):
         return torch.nn.functional.mse_loss(self.model(graph), target)
 
     def training_step(self, batch: ParticleGraph, batch_index: int) -> torch.Tensor:
-        if self.hparams.velocity_noise > 0 or self.hparams.position_noise > 0:
-            batch = add_input_noise(batch, self.hparams.velocity_noise, self.scene.dt, self.hparams.position_noise)
+        if self.hparams.velocity_noise > 0:
+            batch = add_input_noise(batch, self.hparams.velocity_noise, self.scene.dt)
         loss = self.loss(batch)
         self.log("train/loss", loss, batch_size=batch.num_graphs, prog_bar=True)
         return loss

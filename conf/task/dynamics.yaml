@@ -5,5 +5,4 @@ lr: 1.0e-4
 lr_factor: 0.8               # ReduceLROnPlateau on valid/loss
 lr_patience: 3
 velocity_noise: 0.0          # std (m/s) of random-walk input noise; folded into the velocity scale
-position_noise: 0.0          # std (m) of position jitter on inputs (targets still the true next positions)
 rollouts_per_validation: 1   # open-loop valid rollouts per validation epoch (valid/rollout_mse)
