@@ -1,5 +1,6 @@
 # python -m dpi.train env=<env> [model=<model>] [trainer=cpu|gpu|ddp] [logger=csv|wandb|tensorboard|many|none]
 defaults:
+  - _self_                   # first, so experiment and debug files can override the keys below
   - env: fluidfall
   - model: dpi
   - datamodule: rollouts
@@ -11,7 +12,6 @@ defaults:
   - hydra: default
   - experiment: null
   - debug: null
-  - _self_
 
 seed: 0
 threads: 1                   # torch CPU threads; one thread per process is the robust choice on few cores

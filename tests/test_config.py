@@ -27,6 +27,12 @@ def test_scenes_model_only_what_they_need(tmp_path):
     assert scenes["ricegrip"].has_plastic and scenes["ricegrip"].history == 3 and scenes["ricegrip"].roots == 30
 
 
+def test_an_experiment_overrides_the_primary_config(tmp_path):
+    cfg = compose_config("train", ["experiment=cpu_fluidshake"], tmp_path)
+    assert cfg.threads == 2 and cfg.trainer.max_time == "00:00:20:00" and cfg.task.velocity_noise == 0.03
+    assert compose_config("train", ["experiment=cpu_fluidshake", "threads=1"], tmp_path).threads == 1
+
+
 def test_roots_override_reaches_the_model_and_datamodule(tmp_path):
     cfg = compose_config("train", ["env=ricegrip", "model.roots=12"], tmp_path)
     assert cfg.model.roots == 12 and cfg.datamodule.roots == 12

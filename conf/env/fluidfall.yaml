@@ -19,11 +19,10 @@ randomization:
   small_drop: {cube: 4, centre_low: [0.20, 0.15, 0.10], centre_high: [0.30, 0.70, 0.25]}
   large_drop: {cube: 5, centre_low: [0.28, 0.15, 0.15], centre_high: [0.33, 0.70, 0.25]}
   spacing: 0.03              # metres between particles of a drop when emitted (FleX's frame 0: 0.0303)
-  viscosity: [0.0, 0.0]
 # Simulator settings (dpi.generate): FleX-like position-based fluids. FleX's drops fall at a nearly
 # constant 0.45-0.6 m/s (read off the reference rollouts), so its scene damps velocities: damping 20/s
-# gives a terminal speed of 0.45 m/s (g / 20 less the substeps' discretisation). With it, benchmarks/compare_flex.py (replay) has every
-# FluidFall figure within 25% of FleX.
+# gives a terminal speed of 0.45 m/s (g / 20 less the substeps' discretisation). With these settings
+# every FluidFall figure of benchmarks/compare_flex.py (replay) is within 25% of FleX.
 simulator:
   spacing: 0.0275            # contact distance between particles
   iterations: 6

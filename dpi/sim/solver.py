@@ -1,6 +1,6 @@
 """A unified position-based dynamics solver in the manner of FleX (Macklin et al. 2014).
 
-One frame is `substeps` substeps. Each substep: gravity, prediction, one neighbour search, then
+One frame is `substeps` substeps. Each substep: gravity and damping, prediction, one neighbour search, then
 `iterations` rounds of constraints (fluid density, contacts between bodies, shape matching, the
 container's faces and kinematic boxes), an exact projection of rigid bodies, velocities from the
 positions' change, XSPH viscosity, and plastic creep of soft clusters. The kernels come from

@@ -24,8 +24,9 @@ def solver_params(env: DictConfig, scale: float) -> SolverParams:
 
     return SolverParams(dt=float(env.dt), iterations=int(sim.iterations), spacing=float(sim.spacing) / scale,
                         viscosity=float(sim.viscosity), friction=float(sim.friction),
-                        cohesion=float(sim.get("cohesion", 0.0)), damping=float(sim.get("damping", 0.0)), corr_k=float(sim.get("corr_k", 0.1)),
-                        fluid_spacing=length("fluid_spacing"), collision_margin=length("collision_margin"))
+                        cohesion=float(sim.get("cohesion", 0.0)), damping=float(sim.get("damping", 0.0)),
+                        corr_k=float(sim.get("corr_k", 0.1)), fluid_spacing=length("fluid_spacing"),
+                        collision_margin=length("collision_margin"))
 
 
 def solver_for(env: DictConfig, fluid, body, groups: ShapeGroups | None, scale: float, backend: str) -> Solver:
