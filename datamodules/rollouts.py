@@ -12,7 +12,7 @@ from torch_geometric.loader import DataLoader
 from dpi.errors import RolloutFileError
 from dpi.graph.builder import FrameState, GraphBuilder, RolloutStructure
 from dpi.graph.data import ParticleGraph
-from dpi.io.rollouts import RolloutSet, split_paths
+from dpi.io.rollouts import RolloutSet, split_paths, step_velocities
 from dpi.io.stats import load_or_compute_stats
 from dpi.scene import Scene
 
@@ -74,8 +74,9 @@ class RolloutSamples(Dataset):
             velocities = torch.from_numpy(rf.frames(i, "velocities", t - h, t + 2))
         if rf.has(i, "shape_positions"):
             # the shapes' motion over steps t-H .. t (dpi.io.rollouts.step_velocities); a target's is not read
-            frames = torch.from_numpy(rf.frames(i, "shape_positions", t - h, t + 2))
-            shape_motion, shape_positions = torch.diff(frames, dim=0) / dt, frames[-2:]
+            frames = rf.frames(i, "shape_positions", t - h, t + 2)
+            shape_motion = torch.from_numpy(step_velocities(frames, dt)[:-1])
+            shape_positions = torch.from_numpy(frames[-2:])
             shape_quats = torch.from_numpy(rf.frames(i, "shape_quats", t, t + 2))
         else:
             shape_motion, shape_positions, shape_quats = torch.zeros(h + 1, 0, 3), torch.zeros(2, 0, 3), torch.zeros(2, 0, 4)

@@ -15,11 +15,8 @@ from dpi.errors import UserError
 from dpi.io.rollouts import Rollout
 from dpi.scene import Material
 from dpi.sim.scenes.common import simulate, solver_for
-from dpi.sim.scenes.ricegrip import add_plastic_clusters
+from dpi.sim.scenes.ricegrip import PLASTIC_PARAMS, add_plastic_clusters
 from dpi.sim.solver import Boxes, ShapeGroups
-
-PLASTIC_PARAMS = ("cluster_stiffness", "cluster_plastic_threshold", "cluster_plastic_creep")
-
 
 def shape_groups(env: DictConfig, x: np.ndarray, material: np.ndarray, instance: np.ndarray,
                  attrs: dict) -> ShapeGroups:

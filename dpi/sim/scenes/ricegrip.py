@@ -23,6 +23,9 @@ def soft_clusters(x: np.ndarray, dims, spacing: float, every: int, radius: float
     return clusters
 
 
+PLASTIC_PARAMS = ("cluster_stiffness", "cluster_plastic_threshold", "cluster_plastic_creep")
+
+
 def add_plastic_clusters(groups: ShapeGroups, x: np.ndarray, members: np.ndarray, dims, spacing: float,
                          sim: DictConfig, params: dict) -> None:
     """The overlapping soft clusters of the plastic body x[members] (lattice `dims` at `spacing`), with
@@ -59,8 +62,7 @@ def simulate_rollout(env: DictConfig, rng: np.random.Generator, scale: float, ba
     dims = [int(round(rng.integers(r.dims[0], r.dims[1] + 1) * scale)) for _ in range(3)]
     floor = solver_params(env, scale).margin  # the cuboid rests on the floor from frame 0
     x = lattice(dims, spacing, [-(dims[0] - 1) * spacing / 2, floor, -(dims[2] - 1) * spacing / 2])
-    params = {name: uniform(rng, r[name]) for name in ("cluster_stiffness", "cluster_plastic_threshold",
-                                                      "cluster_plastic_creep")}
+    params = {name: uniform(rng, r[name]) for name in PLASTIC_PARAMS}
     groups = ShapeGroups()
     add_plastic_clusters(groups, x, np.arange(len(x)), dims, spacing, sim, params)
     offset, angle, gap = uniform(rng, r.grip_offset), uniform(rng, (0.0, 2 * math.pi)), uniform(rng, r.grip_gap)
