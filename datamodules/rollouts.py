@@ -36,7 +36,7 @@ class RolloutSamples(Dataset):
     def __len__(self) -> int:
         return len(self.index)
 
-    def _static(self, rollout: int) -> tuple[RolloutStructure, torch.Tensor]:
+    def static(self, rollout: int) -> tuple[RolloutStructure, torch.Tensor]:
         """What is fixed over a rollout, read once: its structure and physical parameters (1, P)."""
         if rollout not in self._statics:
             rf, i = self.rollouts.locate(rollout)
@@ -48,12 +48,12 @@ class RolloutSamples(Dataset):
         return self._statics[rollout]
 
     def structure(self, rollout: int) -> RolloutStructure:
-        return self._static(rollout)[0]
+        return self.static(rollout)[0]
 
     def __getitem__(self, item: int) -> ParticleGraph:
         rollout, t = self.index[item]
         state, target = self.states(rollout, t)
-        structure, params = self._static(rollout)
+        structure, params = self.static(rollout)
         return self.builder.graph(structure, state, target, rollout=rollout, frame=t, params=params)
 
     def states(self, rollout: int, t: int) -> tuple[FrameState, FrameState]:

@@ -29,10 +29,29 @@ class StepTimer:
     relations: int = 0
 
 
+def advance(state: FrameState, positions: torch.Tensor, rest_positions: torch.Tensor | None, shapes: FrameState,
+            dt: float) -> FrameState:
+    """The state at t+1 from the state at t, the particles' (predicted) positions at t+1 and the shapes'
+    state at t+1 (kinematic: they follow the truth). Shapes: positions (N, 3)."""
+    def shifted(history: torch.Tensor, now: torch.Tensor, before: torch.Tensor) -> torch.Tensor:
+        return torch.cat([history[:, 1:], ((now - before) / dt)[:, None]], 1)
+
+    rest = rest_positions is not None
+    return FrameState(
+        positions=positions, velocities=shifted(state.velocities, positions, state.positions),
+        shape_positions=shapes.shape_positions, shape_velocities=shapes.shape_velocities,
+        shape_quats=shapes.shape_quats, rest_positions=rest_positions,
+        rest_velocities=shifted(state.rest_velocities, rest_positions, state.rest_positions) if rest else None)
+
+
 @torch.no_grad()
 def rollout_model(model: torch.nn.Module, builder: GraphBuilder, rollout: Rollout, dt: float,
                   where: str = "rollout", timer: StepTimer | None = None) -> RolloutPrediction:
-    """Predict frames H+1..T-1 from the first H+1 ground-truth frames; kinematic shapes follow the truth."""
+    """Predict frames H+1..T-1 from the first H+1 ground-truth frames; kinematic shapes follow the truth.
+
+    A rollout that diverges (a predicted position not finite) ends there: its remaining frames are
+    +inf, so its errors are infinite rather than the rollout failing.
+    """
     was_training = model.training
     model.eval()
     timer = timer if timer is not None else StepTimer()
@@ -46,30 +65,36 @@ def rollout_model(model: torch.nn.Module, builder: GraphBuilder, rollout: Rollou
     shape_quats = torch.zeros(rollout.num_frames, 0, 4) if rollout.shape_quats is None \
         else torch.from_numpy(rollout.shape_quats)
     shape_velocities = torch.from_numpy(step_velocities(shape_positions.numpy(), dt))
+
+    def shapes_at(t: int) -> FrameState:
+        return FrameState(positions=None, velocities=None, shape_positions=shape_positions[t],
+                          shape_velocities=shape_velocities[t - h:t + 1].transpose(0, 1), shape_quats=shape_quats[t])
+
     positions = torch.from_numpy(rollout.positions).clone()
-    velocities = torch.from_numpy(rollout.particle_velocities(dt)[: h + 1]).clone()     # (H + 1, N, 3)
-    rest = rest_velocities = None
+    rest = torch.from_numpy(rollout.rest_positions).clone() if plastic else None
+    state = shapes_at(h)
+    state.positions = positions[h]
+    state.velocities = torch.from_numpy(rollout.particle_velocities(dt)[: h + 1]).transpose(0, 1)  # (N, H + 1, 3)
     if plastic:
-        rest = torch.from_numpy(rollout.rest_positions).clone()
-        rest_velocities = torch.from_numpy(derive_velocities(rollout.rest_positions, dt)[: h + 1]).clone()
+        state.rest_positions = rest[h]
+        state.rest_velocities = torch.from_numpy(derive_velocities(rollout.rest_positions, dt)[: h + 1]).transpose(0, 1)
     for t in range(h, rollout.num_frames - 1):
-        state = FrameState(
-            positions=positions[t], velocities=velocities.transpose(0, 1), shape_positions=shape_positions[t],
-            shape_velocities=shape_velocities[t - h:t + 1].transpose(0, 1), shape_quats=shape_quats[t],
-            rest_positions=None if rest is None else rest[t],
-            rest_velocities=None if rest is None else rest_velocities.transpose(0, 1))
         started = time.perf_counter()
         graph = builder.graph(structure, state, params=params)
         built = time.perf_counter()
         actual, rest_next = next_positions(graph, model(graph), model.normalizer, dt, plastic)
+        if not torch.isfinite(actual).all():
+            positions[t + 1:] = float("inf")
+            if plastic:
+                rest[t + 1:] = float("inf")
+            break
         timer.graph_seconds += built - started
         timer.model_seconds += time.perf_counter() - built
         timer.steps += 1
         timer.relations += graph.edge_index.shape[1]
         positions[t + 1] = actual
-        velocities = torch.cat([velocities[1:], ((actual - positions[t]) / dt)[None]])
         if plastic:
             rest[t + 1] = rest_next
-            rest_velocities = torch.cat([rest_velocities[1:], ((rest_next - rest[t]) / dt)[None]])
+        state = advance(state, actual, rest_next, shapes_at(t + 1), dt)
     model.train(was_training)
     return RolloutPrediction(positions.numpy(), None if rest is None else rest.numpy())

@@ -7,11 +7,13 @@ from typing import Any
 import lightning.pytorch as pl
 import torch
 from hydra.utils import instantiate
+from torch_geometric.data import Batch
 from torch_geometric.utils import scatter
 
 from dpi.evaluate import evaluate_split
 from dpi.graph.data import NodeType, ParticleGraph, RelationType
-from dpi.model.motion import velocity_targets
+from dpi.model.motion import next_positions, velocity_targets
+from dpi.rollout import advance
 
 
 def add_input_noise(graph: ParticleGraph, std: float, dt: float) -> ParticleGraph:
@@ -33,15 +35,57 @@ def add_input_noise(graph: ParticleGraph, std: float, dt: float) -> ParticleGrap
     return graph
 
 
+@torch.no_grad()
+def pushed_forward(model: torch.nn.Module, batch: ParticleGraph, dataset, steps: int | list[int]) -> ParticleGraph:
+    """The batch's samples (rollout r, frame t; `dataset` a RolloutSamples) rebuilt from the model's own
+    prediction of frame t, made in `steps` steps (one number, or one per sample) from the true frame
+    t - steps (or from the first frame a sample can start from); targets stay the true frame t + 1."""
+    builder, dt, plastic = dataset.builder, model.scene.dt, model.scene.has_plastic
+    samples = list(zip(batch.rollout.tolist(), batch.frame.tolist()))
+    steps = [steps] * len(samples) if isinstance(steps, int) else steps
+    starts = [max(t - k, dataset.history) for (_, t), k in zip(samples, steps)]
+    states = [dataset.states(r, start)[0] for (r, _), start in zip(samples, starts)]
+    for k in range(max(steps)):
+        moving = [i for i, ((_, t), start) in enumerate(zip(samples, starts)) if start + k < t]
+        if not moving:
+            break
+        graphs = []
+        for i in moving:
+            structure, params = dataset.static(samples[i][0])
+            graphs.append(builder.graph(structure, states[i], params=params))
+        predicted = Batch.from_data_list(graphs).to(batch.pos.device)
+        actual, rest = next_positions(predicted, model(predicted), model.normalizer, dt, plastic)
+        actual, rest = actual.cpu(), None if rest is None else rest.cpu()  # graphs are built on the CPU
+        particles = (predicted.node_type == NodeType.PARTICLE).long()
+        counts = scatter(particles, predicted.batch, 0, dim_size=len(moving), reduce="sum").tolist()
+        actual = actual.split(counts)
+        rest = rest.split(counts) if rest is not None else [None] * len(moving)
+        for j, i in enumerate(moving):
+            rollout, frame = samples[i][0], starts[i] + k + 1
+            states[i] = advance(states[i], actual[j], rest[j], dataset.states(rollout, frame)[0], dt)
+    graphs = []
+    for (rollout, t), state in zip(samples, states):
+        structure, params = dataset.static(rollout)
+        graphs.append(builder.graph(structure, state, dataset.states(rollout, t)[1], rollout=rollout, frame=t,
+                                    params=params))
+    return Batch.from_data_list(graphs).to(batch.pos.device)
+
+
 class DynamicsTask(pl.LightningModule):
     """Trains `model` (a config with `_target_`) on normalised next velocities.
 
     `env`, `model` and `stats` are plain dicts saved as hyperparameters, so a checkpoint rebuilds
     its model with `DynamicsTask.load_from_checkpoint(path)`.
+
+    `pushforward`: the model first takes up to this many steps on its own (no gradient; per sample
+    0..k, uniformly, so clean states stay in training) to reach the state at t it is trained on (the
+    pushforward trick, Brandstetter et al. 2022): it learns to correct the errors it makes itself, as
+    a rollout needs.
     """
 
     def __init__(self, env: dict, model: dict, stats: dict, lr: float = 1e-4, lr_factor: float = 0.8,
-                 lr_patience: int = 3, velocity_noise: float = 0.0, rollouts_per_validation: int = 1):
+                 lr_patience: int = 3, velocity_noise: float = 0.0, rollouts_per_validation: int = 1,
+                 pushforward: int = 0):
         super().__init__()
         self.save_hyperparameters()
         self.model = instantiate({**model, "_partial_": False}, env=env, stats=stats, velocity_noise=velocity_noise)
@@ -55,6 +99,9 @@ class DynamicsTask(pl.LightningModule):
         return torch.nn.functional.mse_loss(self.model(graph), target)
 
     def training_step(self, batch: ParticleGraph, batch_index: int) -> torch.Tensor:
+        if self.hparams.pushforward > 0:
+            steps = torch.randint(0, self.hparams.pushforward + 1, (batch.num_graphs,)).tolist()
+            batch = pushed_forward(self.model, batch, self.trainer.datamodule.datasets["train"], steps)
         if self.hparams.velocity_noise > 0:
             batch = add_input_noise(batch, self.hparams.velocity_noise, self.scene.dt)
         loss = self.loss(batch)

@@ -4,6 +4,7 @@ import torch
 from omegaconf import OmegaConf
 from torch_geometric.data import Batch
 
+from dpi.errors import ConfigError
 from dpi.graph.builder import FrameState, GraphBuilder
 from dpi.graph.data import NodeType
 from dpi.io.rollouts import RolloutFile, RolloutSet, derive_velocities
@@ -11,6 +12,7 @@ from dpi.io.stats import load_or_compute_stats
 from dpi.metrics import rollout_metrics
 from dpi.model import DPINet
 from dpi.model.motion import next_positions, velocity_targets
+from dpi.model.normalizer import Normalizer
 from dpi.model.original import load_original_checkpoint, read_original_stats
 from dpi.rollout import rollout_model
 from dpi.scene import Material
@@ -202,3 +204,40 @@ def test_overfitting_one_frame_of_a_rollout_lowers_the_loss_100_fold(imported_da
         optimizer.step()
         losses.append(loss.item())
     assert min(losses[-10:]) < losses[0] / 100, (losses[0], losses[-1])
+
+
+class Diverging(torch.nn.Module):
+    """Predicts a velocity that doubles its exponent every step: overflows to inf within a few steps."""
+
+    def __init__(self, model):
+        super().__init__()
+        self.scene, self.normalizer, self.calls = model.scene, model.normalizer, 0
+
+    def forward(self, graph):
+        self.calls += 1
+        particles = int((graph.node_type == NodeType.PARTICLE).sum())
+        return torch.full((particles, 3), 10.0).pow(2 ** self.calls)  # float32: inf from 1e64
+
+
+def test_a_diverging_rollout_ends_with_infinite_errors(imported_data):
+    model = tiny_model("fluidfall", imported_data)
+    with RolloutFile(imported_data / "fluidfall" / "valid.h5") as f:
+        rollout = f.rollout(0)
+    diverging = Diverging(model)
+    predicted = rollout_model(diverging, GraphBuilder(model.scene), rollout, model.scene.dt).positions
+    last_finite = np.isfinite(predicted).all(axis=(1, 2)).nonzero()[0].max()
+    assert 1 <= last_finite < 10 and diverging.calls == last_finite + 1
+    assert np.isinf(predicted[last_finite + 1:]).all()
+    assert rollout_metrics(predicted, rollout.positions, rollout.material)["rollout_mse"] == float("inf")
+
+
+def test_isotropic_motion_scale_is_one_scale_for_all_axes(imported_data):
+    stats = load_or_compute_stats(RolloutSet([imported_data / "fluidshake" / "train.h5"]))
+    per_axis, isotropic = Normalizer(stats, 0.03), Normalizer(stats, 0.03, "isotropic")
+    for name in ("velocity", "acceleration"):
+        std, iso = getattr(per_axis, f"{name}_std"), getattr(isotropic, f"{name}_std")
+        torch.testing.assert_close(iso, std.square().mean().sqrt().expand(3))
+    assert per_axis.velocity_std.max() > 2 * per_axis.velocity_std.min()  # FluidShake barely moves along z
+    torch.testing.assert_close(isotropic.position_std, per_axis.position_std)  # positions keep theirs
+    with pytest.raises(ConfigError, match="model.motion_scale: expected one of per_axis, isotropic, got 'xyz'"):
+        Normalizer(stats, 0.0, "xyz")

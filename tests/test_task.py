@@ -2,7 +2,7 @@ import torch
 from torch_geometric.data import Batch
 
 from dpi.graph.data import NodeType, RelationType
-from tasks.dynamics import add_input_noise
+from tasks.dynamics import add_input_noise, pushed_forward
 from tests.test_model import samples_for, tiny_model
 
 
@@ -22,3 +22,45 @@ def test_input_noise_moves_the_inputs_and_keeps_the_targets(imported_data):
     assert len(roots)
     for r in roots[:5]:  # roots stay at the mean of their (now noisy) particles
         torch.testing.assert_close(noisy.pos[r], noisy.pos[leaf[root == r]].mean(0))
+
+
+class StandStill(torch.nn.Module):
+    """Predicts that every particle stays where it is (rest positions too)."""
+
+    def __init__(self, model):
+        super().__init__()
+        self.scene, self.normalizer = model.scene, model.normalizer
+
+    def forward(self, graph):
+        particles = int((graph.node_type == NodeType.PARTICLE).sum())
+        still = self.normalizer.normalize("velocity", torch.zeros(particles, 3))
+        if not self.scene.has_plastic:
+            return still
+        return torch.cat([self.normalizer.normalize("rest_velocity", torch.zeros(particles, 3)), still], 1)
+
+
+def test_pushforward_trains_on_the_models_own_prediction(imported_data):
+    model = tiny_model("ricegrip", imported_data)
+    dataset = samples_for(model, imported_data, "ricegrip")
+    h = dataset.history
+    frames = [h + 10, h + 1, h + 2, h + 10]  # the second can take one step of its own, the others two
+    batch = Batch.from_data_list([dataset[dataset.index.index((0, t))] for t in frames])
+    pushed = pushed_forward(StandStill(model), batch, dataset, steps=[0, 2, 2, 2])
+    assert torch.equal(pushed.frame, batch.frame) and torch.equal(pushed.target_pos, batch.target_pos)
+    particles = pushed.node_type == NodeType.PARTICLE
+    graphs = pushed.to_data_list()
+    for key in ("edge_index", "pos", "vel", "target_pos"):  # no steps: the sample as it was
+        assert torch.equal(graphs[0][key], batch.get_example(0)[key])
+    for graph, t in zip(graphs[1:], frames[1:]):
+        start = dataset[dataset.index.index((0, max(t - 2, h)))]
+        p = graph.node_type == NodeType.PARTICLE
+        # standing still: particles (and rest positions) are where they were at the start, not moving
+        torch.testing.assert_close(graph.pos[p], start.pos[p])
+        torch.testing.assert_close(graph.rest_pos[p], start.rest_pos[p])
+        assert graph.vel[p, -1].abs().max() == 0
+        # the fingers follow the truth; roots stay at their particles' mean
+        truth = dataset[dataset.index.index((0, t))]
+        shapes, roots = graph.node_type == NodeType.SHAPE, graph.node_type == NodeType.ROOT
+        torch.testing.assert_close(graph.pos[shapes], truth.pos[shapes])
+        torch.testing.assert_close(graph.pos[roots], start.pos[roots])
+    assert particles.sum() == batch.node_type.eq(NodeType.PARTICLE).sum()

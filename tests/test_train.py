@@ -32,6 +32,13 @@ def test_every_model_trains_a_few_steps(model, env, imported_data, tmp_path):
     assert "train/loss" in (run / "csv" / "metrics.csv").read_text()
 
 
+@pytest.mark.parametrize("env", ["fluidshake", "ricegrip"])
+def test_pushforward_and_isotropic_motion_train_a_few_steps(env, imported_data, tmp_path):
+    result = run_train(tmp_path, imported_data, "dpi", env, "task.pushforward=2", "model.motion_scale=isotropic",
+                       "datamodule.batch_size=4", "trainer.limit_train_batches=4")
+    assert result["train_steps"] == 4 and result["rollout_mse"] > 0
+
+
 @pytest.mark.parametrize("env", ENVS)
 def test_constant_velocity_needs_no_training(env, imported_data, tmp_path):
     result = run_train(tmp_path, imported_data, "constant_velocity", env)

@@ -10,6 +10,7 @@ particle_hidden: 200
 relation_hidden: 300
 effect: 200
 heads: material              # material: a motion predictor per material; unified: one for all
+motion_scale: per_axis       # velocities scaled per axis (the paper) or isotropic (one scale for all axes)
 target: velocity             # what the predictors output: velocity (the paper) or acceleration (added to v_t)
 relations: radius            # particle relations: radius (rebuilt each step), complete, static (HRN)
 hierarchy_all: false         # roots for every object, not only those the env marks

@@ -6,3 +6,4 @@ lr_factor: 0.8               # ReduceLROnPlateau on valid/loss
 lr_patience: 3
 velocity_noise: 0.0          # std (m/s) of random-walk input noise; folded into the velocity scale
 rollouts_per_validation: 1   # open-loop valid rollouts per validation epoch (valid/rollout_mse)
+pushforward: 0               # up to this many steps the model takes on its own before the state it trains on (pushforward trick)

@@ -48,6 +48,8 @@ class DPINet(nn.Module):
     does), so the predictors resolve small changes finely; the rigid head's centre velocity likewise.
     Either way forward returns normalised velocities at t+1.
 
+    `motion_scale`: how velocities and accelerations are normalised (dpi.model.normalizer).
+
     Shapes: forward(graph) -> (P, D) over the graph's particle nodes in node order; D = 6 in plastic
     scenes ([rest, actual] velocities), else 3.
     """
@@ -56,7 +58,7 @@ class DPINet(nn.Module):
                  features: str = "relative", propagation_steps: int = 2, particle_hidden: int = 200,
                  relation_hidden: int = 300, effect: int = 200, heads: str = "material", velocity_noise: float = 0.0,
                  relations: str = "radius", hierarchy_all: bool = False, max_particles: int | None = None,
-                 target: str = "velocity", name: str = "dpi"):
+                 target: str = "velocity", motion_scale: str = "per_axis", name: str = "dpi"):
         super().__init__()
         if heads not in HEADS:
             raise ConfigError(f"model.heads: expected one of {', '.join(HEADS)}, got {heads!r}")
@@ -66,7 +68,7 @@ class DPINet(nn.Module):
         self.scene = Scene.from_config(env).with_hierarchy(int(roots), bool(hierarchy), bool(hierarchy_all))
         # what the graph builder must build for this model
         self.graph_settings = {"relations": relations, "max_particles": max_particles}
-        self.featurizer = Featurizer(self.scene, stats, features, velocity_noise)
+        self.featurizer = Featurizer(self.scene, stats, features, velocity_noise, motion_scale)
         self.effect = effect
         self.specs = stage_specs(self.scene, propagation_steps)
         f = self.featurizer

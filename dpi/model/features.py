@@ -33,12 +33,13 @@ class Featurizer(nn.Module):
     """Shapes: nodes(graph) -> attr (n, attr_dim), state (n, state_dim);
     relations(...) -> (E, relation_dim)."""
 
-    def __init__(self, scene: Scene, stats: dict, mode: str = "relative", velocity_noise: float = 0.0):
+    def __init__(self, scene: Scene, stats: dict, mode: str = "relative", velocity_noise: float = 0.0,
+                 motion_scale: str = "per_axis"):
         super().__init__()
         if mode not in MODES:
             raise ConfigError(f"model.features: expected one of {', '.join(MODES)}, got {mode!r}")
         self.scene, self.mode = scene, mode
-        self.normalizer = Normalizer(stats, velocity_noise)
+        self.normalizer = Normalizer(stats, velocity_noise, motion_scale)
         materials = sorted(scene.materials)
         kinds = [int(m) for m in materials] + ([ROOT_KIND] if any(o.hierarchy for o in scene.objects) else [])
         kinds += [FIRST_SHAPE_KIND + s for s in range(scene.num_shapes)]
