@@ -18,6 +18,7 @@ from dpi.sim.scenes.common import simulate, solver_for
 from dpi.sim.scenes.ricegrip import PLASTIC_PARAMS, add_plastic_clusters
 from dpi.sim.solver import Boxes, ShapeGroups
 
+
 def shape_groups(env: DictConfig, x: np.ndarray, material: np.ndarray, instance: np.ndarray,
                  attrs: dict) -> ShapeGroups:
     """A rigid group per rigid object; overlapping plastic clusters (the RiceGrip rule) per plastic one."""
