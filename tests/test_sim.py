@@ -2,7 +2,9 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from dpi.errors import ConfigError
 from dpi.sim import kernels, reference
+from dpi.sim.scenes.common import solver_params
 from dpi.sim.scenes import SCENES
 from dpi.sim.solver import Boxes, ShapeGroups, Solver, SolverParams
 from dpi.io.import_dpinet import import_rollout, rollout_dirs
@@ -26,7 +28,7 @@ def mixed_scene(backend):
     groups.add(np.arange(27), x, 1.0, rigid=True)
     groups.add(np.arange(243, 275), x, 0.5, rigid=False, threshold=1e-4, creep=0.2)
     groups.add(np.arange(260, 307), x, 0.5, rigid=False, threshold=1e-4, creep=0.2)
-    solver = Solver(SolverParams(spacing=s, cohesion=0.1), is_fluid, body, groups, lower=(0, 0, 0),
+    solver = Solver(SolverParams(spacing=s, cohesion=0.1, solid_mass=0.5), is_fluid, body, groups, lower=(0, 0, 0),
                     upper=(0.6, np.nan, 0.4), backend=backend)
     return solver, x
 
@@ -135,6 +137,34 @@ def test_energy_does_not_grow_without_input(rollouts):
     assert energy[-1] < 0.9 * energy[0]
 
 
+def submerged_cube_height(solid_mass: float, frames: int = 90) -> tuple[float, float]:
+    """A 3 x 3 x 3 rigid cube let go in the middle of a pool: its start and final mean height."""
+    s = 0.05
+    axis = np.arange(8) * s + 0.01
+    fluid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), -1).reshape(-1, 3)
+    cube = np.stack(np.meshgrid(*(np.arange(3) * s,) * 3, indexing="ij"), -1).reshape(-1, 3) + [0.135, 0.11, 0.135]
+    fluid = fluid[np.abs(fluid[:, None] - cube[None]).max(2).min(1) > 0.03]  # the cube's place
+    x = np.concatenate([cube, fluid])
+    is_fluid = np.r_[np.zeros(len(cube), bool), np.ones(len(fluid), bool)]
+    groups = ShapeGroups()
+    groups.add(np.arange(len(cube)), x, 1.0, rigid=True)
+    params = SolverParams(spacing=s, fluid_spacing=0.045, corr_k=0.03, collision_margin=0.01, friction=0.0,
+                          solid_mass=solid_mass)
+    solver = Solver(params, is_fluid, is_fluid.astype(int), groups, lower=(0, 0, 0), upper=(0.4, np.nan, 0.4))
+    start, v = x[: len(cube), 1].mean(), np.zeros_like(x)
+    for _ in range(frames):
+        x, v = solver.step(x, v, Boxes.none(), Boxes.none())
+    return float(start), float(x[: len(cube), 1].mean())
+
+
+def test_the_fluid_floats_a_light_body_and_a_heavy_one_sinks():
+    """Solids take the reaction of the fluid's density corrections, by their inverse mass: buoyancy."""
+    start, light = submerged_cube_height(0.15)
+    _, heavy = submerged_cube_height(3.0)
+    assert light > start + 0.05  # rose to the surface
+    assert heavy < start - 0.05  # sank towards the floor
+
+
 def test_damping_gives_a_terminal_speed():
     params = SolverParams(damping=20.0)
     solver = Solver(params, np.ones(1, bool), np.zeros(1, np.int64), backend="numpy")
@@ -190,3 +220,9 @@ def test_a_replay_runs_the_recorded_scenario(env):
     assert moved > 0.01  # the recorded fingers or the fluid's fall moved it
     if env == "ricegrip":  # the fingers left a dent in the plastic body: its rest shape changed
         assert np.abs(ours.rest_positions[-1] - ours.rest_positions[0]).max() > 0.01
+
+
+def test_a_massless_solid_is_refused_naming_its_key():
+    cfg = compose_config("train", ["env=boxbath", "env.simulator.solid_mass=0"])
+    with pytest.raises(ConfigError, match=r"^env\.simulator\.solid_mass: expected a positive mass"):
+        solver_params(cfg.env, 1.0)

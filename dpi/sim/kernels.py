@@ -133,24 +133,29 @@ def _lower_bound(values: np.ndarray, key: int) -> int:
 
 
 @njit(cache=True)
-def density_delta(p, start, index, fluid, h, rho0, relaxation, cohesion, corr_k, corr_dq):
-    """PBF position corrections of fluid particles (Macklin & Mueller 2013): the multipliers
+def density_delta(p, start, index, fluid, inv_mass, h, rho0, relaxation, cohesion, corr_k, corr_dq):
+    """PBF position corrections (Macklin & Mueller 2013): the multipliers
     lambda_i = -C_i / (sum_k |grad_k C_i|^2 + eps), C_i = rho_i / rho0 - 1 where positive and
     `cohesion` times that where negative (0: no pull between particles, 1: full), then
     dp_i = sum_j (lambda_i + lambda_j + s_corr) grad W_ij / rho0 with the artificial pressure s_corr.
-    Solid neighbours count in a fluid particle's density. The kernel values of each pair are computed
-    once, in the multipliers' pass."""
+    Solid neighbours count in a fluid particle's density, and a solid particle takes the reaction of
+    its fluid neighbours' corrections, scaled by its inverse mass (the fluid's pressure on a body:
+    buoyancy). The kernel values of each pair are computed once, in the multipliers' pass."""
     grad = np.empty(index.shape[0])   # |grad W_ij| / r_ij per pair
     corr = np.empty(index.shape[0])   # s_corr per pair
     lam = _density_lambdas(p, start, index, fluid, h, rho0, relaxation, cohesion, corr_k, corr_dq, grad, corr)
     dp = np.zeros((p.shape[0], 3))
     for i in range(p.shape[0]):
-        if not fluid[i]:
-            continue
         for k in range(start[i], start[i + 1]):
             j = index[k]
+            if fluid[i]:
+                weight = 1.0
+            elif fluid[j]:
+                weight = inv_mass[i]
+            else:
+                continue
             lam_j = lam[j] if fluid[j] else 0.0
-            scale = (lam[i] + lam_j + corr[k]) * grad[k] / rho0
+            scale = weight * (lam[i] + lam_j + corr[k]) * grad[k] / rho0
             dp[i, 0] += scale * (p[i, 0] - p[j, 0])
             dp[i, 1] += scale * (p[i, 1] - p[j, 1])
             dp[i, 2] += scale * (p[i, 2] - p[j, 2])
@@ -159,14 +164,12 @@ def density_delta(p, start, index, fluid, h, rho0, relaxation, cohesion, corr_k,
 
 @njit(cache=True)
 def _density_lambdas(p, start, index, fluid, h, rho0, relaxation, cohesion, corr_k, corr_dq, grad, corr):
-    """The multipliers (N,); fills each fluid receiver's pairs' `grad` and `corr`."""
+    """The multipliers (N,), zero for solids; fills every pair's `grad` and `corr`."""
     n = p.shape[0]
     lam = np.zeros(n)
     h2, c6, cs = h * h, POLY6 / h**9, SPIKY / h**6
     w_dq = poly6((corr_dq * h) ** 2, h)
     for i in range(n):
-        if not fluid[i]:
-            continue
         rho = poly6(0.0, h)
         gx = gy = gz = 0.0
         sum_grad2 = 0.0
@@ -185,6 +188,8 @@ def _density_lambdas(p, start, index, fluid, h, rho0, relaxation, cohesion, corr
             gy += scale * dy
             gz += scale * dz
             sum_grad2 += scale * scale * r2
+        if not fluid[i]:
+            continue
         sum_grad2 += gx * gx + gy * gy + gz * gz
         c = rho / rho0 - 1.0
         if c < 0.0:

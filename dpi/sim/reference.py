@@ -62,7 +62,7 @@ def _density_lambda(p, start, index, fluid, h, rho0, relaxation, cohesion):
     return np.where(fluid, -c / (sum_grad2 + relaxation), 0.0)
 
 
-def density_delta(p, start, index, fluid, h, rho0, relaxation, cohesion, corr_k, corr_dq):
+def density_delta(p, start, index, fluid, inv_mass, h, rho0, relaxation, cohesion, corr_k, corr_dq):
     lam = _density_lambda(p, start, index, fluid, h, rho0, relaxation, cohesion)
     i, j = _pairs(start, index)
     d = p[i] - p[j]
@@ -70,8 +70,10 @@ def density_delta(p, start, index, fluid, h, rho0, relaxation, cohesion, corr_k,
     ratio = poly6(r2, h) / poly6((corr_dq * h) ** 2, h)
     s_corr = -corr_k * ratio**4
     lam_j = np.where(fluid[j], lam[j], 0.0)
-    terms = ((lam[i] + lam_j + s_corr) * spiky_scale(np.sqrt(r2), h) / rho0)[:, None] * d
-    return np.where(fluid[:, None], _sum_per_receiver(terms, i, len(p)), 0.0)
+    # fluid receivers: every pair; solid receivers: the reaction of fluid senders, by inverse mass
+    weight = np.where(fluid[i], 1.0, np.where(fluid[j], inv_mass[i], 0.0))
+    terms = (weight * (lam[i] + lam_j + s_corr) * spiky_scale(np.sqrt(r2), h) / rho0)[:, None] * d
+    return _sum_per_receiver(terms, i, len(p))
 
 
 def contact_candidates(start, index, fluid, body):

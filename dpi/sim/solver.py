@@ -38,6 +38,7 @@ class SolverParams:
     friction: float = 0.1             # at faces and boxes, per iteration
     max_speed: float = 10.0           # velocities are clamped here (m/s): no blow-up in any range
     collision_margin: float | None = None  # particles keep this far from faces and boxes (default spacing / 2)
+    solid_mass: float = 1.0           # a solid particle's mass relative to a fluid particle's (contacts, pressure)
 
     @property
     def margin(self) -> float:
@@ -128,7 +129,7 @@ class Solver:
         self.k = BACKENDS[backend]
         self.fluid = np.asarray(fluid, bool)
         self.body = np.asarray(body, np.int64)
-        self.inv_mass = np.ones(len(self.fluid))
+        self.inv_mass = np.where(self.fluid, 1.0, 1.0 / params.solid_mass)
         self.groups = groups or ShapeGroups()
         self.lower = np.asarray(lower, float)
         self.upper = np.asarray(upper, float)
@@ -172,8 +173,8 @@ class Solver:
             contact_start, contact_index = k.contact_candidates(start, index, self.fluid, self.body)
         for _ in range(p_.iterations):  # p is this substep's own array: corrections apply in place
             if self.any_fluid:
-                p += k.density_delta(p, start, index, self.fluid, h, self.rho0, self.epsilon, p_.cohesion,
-                                     self.corr_k, p_.corr_dq)
+                p += k.density_delta(p, start, index, self.fluid, self.inv_mass, h, self.rho0, self.epsilon,
+                                     p_.cohesion, self.corr_k, p_.corr_dq)
             if self.any_contacts:
                 contact, count = k.contact_delta(p, contact_start, contact_index, self.fluid, self.body, self.inv_mass,
                                                  p_.spacing)
@@ -193,14 +194,25 @@ class Solver:
         return p, v
 
     def _finish_groups(self, p: np.ndarray) -> np.ndarray:
-        """Rigid groups land exactly on their goals; plastic clusters creep towards their current shape."""
+        """Rigid groups land exactly on their goals, moved back inside the container's faces as a whole;
+        plastic clusters creep towards their current shape."""
         g = self.groups
         _, _, goals, rotations = self.k.shape_match(p, g.start, g.index, g.rest, g.stiffness, self.group_quats)
         self.goals = goals
-        rigid_member = np.repeat(g.rigid, np.diff(g.start))
-        p[g.index[rigid_member]] = goals[rigid_member]
+        for group in np.nonzero(g.rigid)[0]:
+            members = slice(g.start[group], g.start[group + 1])
+            goals[members] += self._back_inside(goals[members])
+            p[g.index[members]] = goals[members]
         self.k.plastic_creep(p, g.start, g.index, g.rest, rotations, g.threshold, g.creep)
         return p
+
+    def _back_inside(self, body: np.ndarray) -> np.ndarray:
+        """The translation that takes a rigid body's particles (M, 3) out of the faces (enlarged by the
+        margin): a light body pressed into a wall by the fluid would otherwise land beyond it. -> (3,)"""
+        margin = self.params.margin
+        low = np.nan_to_num(self.lower + margin - body.min(0), nan=0.0).clip(0.0)
+        high = np.nan_to_num(self.upper - margin - body.max(0), nan=0.0).clip(None, 0.0)
+        return low + high
 
     def rest_positions(self, count: int) -> np.ndarray:
         """Per particle, the mean of its groups' goal positions (FleX's shape-matching goals). (N, 3)."""

@@ -6,7 +6,7 @@ from omegaconf import DictConfig
 
 from dpi.graph.hierarchy import kmeans
 from dpi.io.rollouts import Rollout
-from dpi.sim.scenes.common import lattice, simulate, solver_for, uniform
+from dpi.sim.scenes.common import lattice, simulate, solver_for, solver_params, uniform
 from dpi.sim.solver import ShapeGroups
 
 
@@ -14,10 +14,12 @@ def simulate_rollout(env: DictConfig, rng: np.random.Generator, scale: float, ba
     r = env.randomization
     spacing = float(r.cube.spacing) / scale
     side = int(round(r.cube.side * scale))
-    centre = np.array([uniform(rng, r.cube.centre_x), spacing * (side - 1) / 2 + spacing / 2, uniform(rng, r.cube.centre_z)])
+    # the fluid block fills the bath's lower corner and the cube stands on the floor, as in FleX's frame 0
+    corner = np.asarray(env.boundary.lower, float) + solver_params(env, scale).margin
+    centre = np.array([uniform(rng, r.cube.centre_x), corner[1] + spacing * (side - 1) / 2, uniform(rng, r.cube.centre_z)])
     cube = lattice((side,) * 3, spacing, centre - spacing * (side - 1) / 2)
     block = [int(round(b * scale)) for b in r.fluid.block]
-    fluid = lattice(block, float(r.fluid.spacing) / scale, [spacing / 2] * 3)
+    fluid = lattice(block, float(r.fluid.spacing) / scale, corner)
     x = np.concatenate([cube, fluid])
     n_cube = len(cube)
     groups = ShapeGroups()

@@ -6,6 +6,7 @@ from typing import Callable
 import numpy as np
 from omegaconf import DictConfig
 
+from dpi.errors import ConfigError
 from dpi.sim.solver import Boxes, ShapeGroups, Solver, SolverParams
 
 
@@ -18,6 +19,10 @@ def lattice(dims, spacing: float, origin) -> np.ndarray:
 def solver_params(env: DictConfig, scale: float) -> SolverParams:
     """The env's `simulator` block as SolverParams; lengths shrink with the particle scale."""
     sim = env.simulator
+    solid_mass = float(sim.get("solid_mass", 1.0))
+    if not solid_mass > 0:
+        raise ConfigError(f"env.simulator.solid_mass: expected a positive mass (relative to a fluid particle's), "
+                          f"got {solid_mass}")
 
     def length(key: str) -> float | None:
         return None if sim.get(key) is None else float(sim[key]) / scale
@@ -26,6 +31,7 @@ def solver_params(env: DictConfig, scale: float) -> SolverParams:
                         viscosity=float(sim.viscosity), friction=float(sim.friction),
                         cohesion=float(sim.get("cohesion", 0.0)), damping=float(sim.get("damping", 0.0)),
                         corr_k=float(sim.get("corr_k", 0.1)), fluid_spacing=length("fluid_spacing"),
+                        solid_mass=solid_mass,
                         collision_margin=length("collision_margin"))
 
 
