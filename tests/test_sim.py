@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from scipy.spatial import cKDTree
+from scipy.spatial import ConvexHull, cKDTree
 
 from dpi.errors import ConfigError
 from dpi.sim import kernels, reference
@@ -195,6 +195,14 @@ def test_the_grip_leaves_a_dent(rollouts):
     assert gap[last] > gap[closest] + 0.3  # the fingers reopened
     assert width(last) < width(0) - 0.1
     assert np.abs(rollout.rest_positions[last] - rollout.rest_positions[0]).max() > 0.02
+
+
+def test_a_squeezed_plastic_body_keeps_its_volume(rollouts):
+    """Plastic creep keeps each cluster's volume: the gripped cuboid bulges instead of shrinking (with
+    creep towards the squeezed shape alone, its hull lost 13% by the end of this grip)."""
+    _, rollout = rollouts["ricegrip"]
+    volumes = np.array([ConvexHull(frame).volume for frame in rollout.positions])
+    assert volumes.min() > 0.95 * volumes[0]
 
 
 def test_the_same_seed_gives_the_same_rollout():

@@ -33,6 +33,7 @@ simulator:
   iterations: 8              # stiff enough clusters that the cuboid does not sag (FleX comparison)
   viscosity: 0.0
   friction: 0.3
+  damping: 20.0              # 1/s: FleX's cuboid stops once the fingers let go (centre-of-mass travel)
   collision_margin: 0.075     # FleX keeps the cuboid ~0.07 m off the fingers (compare_flex: finger contacts)
   warmup_frames: 0
   cluster_spacing: 2         # shape-matching clusters centred every 2 particles, overlapping

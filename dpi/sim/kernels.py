@@ -343,7 +343,9 @@ def _group_centre(p, group_index, a, b):
 @njit(cache=True)
 def plastic_creep(p, group_start, group_index, group_rest, rotations, threshold, creep):
     """Where a cluster's strain |R^T (p - c) - q| / |q| exceeds its threshold, its rest shape q moves
-    by `creep` of the way to the current shape (then is re-centred). Updates group_rest in place."""
+    by `creep` of the way to the current shape, is re-centred, and is scaled back to its volume
+    (det of sum q q^T): plastic flow keeps the volume, so a squeezed body bulges instead of
+    shrinking. Updates group_rest in place."""
     for g in range(group_start.shape[0] - 1):
         if creep[g] <= 0.0:
             continue
@@ -359,6 +361,7 @@ def plastic_creep(p, group_start, group_index, group_rest, rotations, threshold,
                 rest2 += group_rest[k, c] ** 2
         if math.sqrt(strain2 / max(rest2, 1e-12)) <= threshold[g]:
             continue
+        volume = _second_moment_det(group_rest, a, b)
         m0 = m1 = m2 = 0.0
         for k in range(a, b):
             i = group_index[k]
@@ -374,6 +377,24 @@ def plastic_creep(p, group_start, group_index, group_rest, rotations, threshold,
             group_rest[k, 0] -= m0
             group_rest[k, 1] -= m1
             group_rest[k, 2] -= m2
+        new_volume = _second_moment_det(group_rest, a, b)
+        if volume > 0.0 and new_volume > 0.0:
+            scale = (volume / new_volume) ** (1.0 / 6.0)
+            for k in range(a, b):
+                for c in range(3):
+                    group_rest[k, c] *= scale
+
+
+@njit(cache=True)
+def _second_moment_det(q, a, b):
+    """det(sum_k q_k q_k^T) over rows a..b-1 of q: the squared volume measure of a cluster's shape."""
+    m = np.zeros((3, 3))
+    for k in range(a, b):
+        for r in range(3):
+            for c in range(3):
+                m[r, c] += q[k, r] * q[k, c]
+    return (m[0, 0] * (m[1, 1] * m[2, 2] - m[1, 2] * m[2, 1]) - m[0, 1] * (m[1, 0] * m[2, 2] - m[1, 2] * m[2, 0])
+            + m[0, 2] * (m[1, 0] * m[2, 1] - m[1, 1] * m[2, 0]))
 
 
 @njit(cache=True)

@@ -132,8 +132,13 @@ def plastic_creep(p, group_start, group_index, group_rest, rotations, threshold,
         rest = group_rest[members]
         strain = np.sqrt(((local - rest) ** 2).sum() / max((rest**2).sum(), 1e-12))
         if strain > threshold[g]:
+            volume = np.linalg.det(rest.T @ rest)
             rest = rest + creep[g] * (local - rest)
-            group_rest[members] = rest - rest.mean(0)
+            rest = rest - rest.mean(0)
+            new_volume = np.linalg.det(rest.T @ rest)
+            if volume > 0 and new_volume > 0:  # plastic flow keeps the volume
+                rest = rest * (volume / new_volume) ** (1 / 6)
+            group_rest[members] = rest
 
 
 def collide(p, previous, lower, upper, centres, rotations, half_extents, box_motion, margin, friction):
