@@ -1,9 +1,10 @@
 """A unified position-based dynamics solver in the manner of FleX (Macklin et al. 2014).
 
 One frame is `substeps` substeps. Each substep: gravity and damping, prediction, one neighbour search, then
-`iterations` rounds of constraints (fluid density, contacts between bodies, shape matching, the
-container's faces and kinematic boxes), an exact projection of rigid bodies, velocities from the
-positions' change, XSPH viscosity, and plastic creep of soft clusters. The kernels come from
+`iterations` rounds of constraints (fluid density, whose pressure also pushes solids: buoyancy;
+contacts between bodies, shape matching, the container's faces and kinematic boxes), an exact
+projection of rigid bodies (kept inside the faces), velocities from the positions' change, XSPH
+viscosity, and volume-keeping plastic creep of soft clusters. The kernels come from
 `kernels` (Numba) or `reference` (NumPy), which agree to rounding.
 """
 from __future__ import annotations
