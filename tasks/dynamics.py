@@ -49,15 +49,14 @@ def pushed_forward(model: torch.nn.Module, batch: ParticleGraph, dataset, steps:
         moving = [i for i, ((_, t), start) in enumerate(zip(samples, starts)) if start + k < t]
         if not moving:
             break
-        graphs = []
+        graphs, counts = [], []
         for i in moving:
             structure, params = dataset.static(samples[i][0])
             graphs.append(builder.graph(structure, states[i], params=params))
+            counts.append(structure.num_particles)
         predicted = Batch.from_data_list(graphs).to(batch.pos.device)
         actual, rest = next_positions(predicted, model(predicted), model.normalizer, dt, plastic)
         actual, rest = actual.cpu(), None if rest is None else rest.cpu()  # graphs are built on the CPU
-        particles = (predicted.node_type == NodeType.PARTICLE).long()
-        counts = scatter(particles, predicted.batch, 0, dim_size=len(moving), reduce="sum").tolist()
         actual = actual.split(counts)
         rest = rest.split(counts) if rest is not None else [None] * len(moving)
         for j, i in enumerate(moving):
