@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs the project into the active Python environment (a virtual environment is best).
-# Extra arguments go to every pip call, e.g. `bash install.sh --find-links ../shared/wheels`
+# Extra arguments go to every pip call, e.g. `bash install.sh --find-links <folder with wheels>`
 # to take a prebuilt torch-cluster wheel instead of compiling it (about 20 minutes on 2 cores).
 set -euo pipefail
 cd "$(dirname "$0")"

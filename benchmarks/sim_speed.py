@@ -5,6 +5,7 @@
 Prints a Markdown table, and the time the paper-sized data sets (3000 FluidFall, 3000 BoxBath,
 2000 FluidShake, 5000 RiceGrip rollouts) would take on this machine's cores at that rate.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,11 +41,16 @@ def main() -> None:
         seconds = time.perf_counter() - started
         per_rollout = seconds / args.rollouts
         total_seconds += per_rollout * PAPER_ROLLOUTS[env]
-        print(f"| {env} | {int(np.mean(particles))} | {frames // args.rollouts} | {frames / seconds:.0f} | "
-              f"{per_rollout:.2f} |", flush=True)
+        print(
+            f"| {env} | {int(np.mean(particles))} | {frames // args.rollouts} | {frames / seconds:.0f} | "
+            f"{per_rollout:.2f} |",
+            flush=True,
+        )
     cores = os.cpu_count() or 1
-    print(f"\npaper-sized data sets ({', '.join(f'{k} {v}' for k, v in PAPER_ROLLOUTS.items() if k in args.envs)}): "
-          f"{total_seconds / 60:.1f} core-minutes, {total_seconds / 60 / cores:.1f} minutes on {cores} cores")
+    print(
+        f"\npaper-sized data sets ({', '.join(f'{k} {v}' for k, v in PAPER_ROLLOUTS.items() if k in args.envs)}): "
+        f"{total_seconds / 60:.1f} core-minutes, {total_seconds / 60 / cores:.1f} minutes on {cores} cores"
+    )
 
 
 if __name__ == "__main__":

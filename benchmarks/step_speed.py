@@ -5,10 +5,12 @@
 
 Prints a Markdown table: env, particles, relations, neighbour backend, graph ms, model ms, threads.
 """
+
 from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -16,24 +18,24 @@ import yaml
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
+from datamodules.rollouts import RolloutSamples
 from dpi.graph.builder import GraphBuilder
 from dpi.io.rollouts import RolloutSet, split_paths
 from dpi.io.stats import load_or_compute_stats
-from dpi.model import DPINet
-from datamodules.rollouts import RolloutSamples
+from dpi.model.build import build_model
+from dpi.scene import Scene
 
-CONF = __import__("pathlib").Path(__file__).resolve().parents[1] / "conf"
+CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
 def measure(env: str, data: str, model_args: dict, steps: int, backend: str) -> dict:
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = compose("train", overrides=[f"env={env}"])
     args = {**OmegaConf.to_container(cfg.model, resolve=True), **model_args}
-    for key in ("_target_", "_partial_"):
-        args.pop(key)
     rollouts = RolloutSet(split_paths(data, env, "valid"))
     stats = load_or_compute_stats(RolloutSet(split_paths(data, env, "train")))
-    model = DPINet(OmegaConf.to_container(cfg.env, resolve=True), stats, **args).eval()
+    scene = Scene.for_model(OmegaConf.to_container(cfg.env, resolve=True), args)
+    model = build_model(args, scene, stats).eval()
     builder = GraphBuilder(model.scene, backend, **model.graph_settings)
     samples = RolloutSamples(rollouts, builder)
     picks = np.linspace(0, len(samples) - 1, steps).astype(int)
@@ -49,9 +51,15 @@ def measure(env: str, data: str, model_args: dict, steps: int, backend: str) -> 
             model_s.append(time.perf_counter() - built)
             relations.append(graph.edge_index.shape[1])
     particles = int((graph.node_type == 0).sum())
-    return {"env": env, "particles": particles, "relations": int(np.mean(relations)), "backend": backend,
-            "graph_ms": 1000 * float(np.median(graph_s)), "model_ms": 1000 * float(np.median(model_s)),
-            "threads": torch.get_num_threads()}
+    return {
+        "env": env,
+        "particles": particles,
+        "relations": int(np.mean(relations)),
+        "backend": backend,
+        "graph_ms": 1000 * float(np.median(graph_s)),
+        "model_ms": 1000 * float(np.median(model_s)),
+        "threads": torch.get_num_threads(),
+    }
 
 
 def main() -> None:
@@ -70,8 +78,11 @@ def main() -> None:
     print("| --- | ---: | ---: | --- | ---: | ---: | ---: |")
     for env in args.envs:
         r = measure(env, args.data, model_args, args.steps, args.backend)
-        print(f"| {r['env']} | {r['particles']} | {r['relations']} | {r['backend']} | {r['graph_ms']:.1f} | "
-              f"{r['model_ms']:.1f} | {r['threads']} |", flush=True)
+        print(
+            f"| {r['env']} | {r['particles']} | {r['relations']} | {r['backend']} | {r['graph_ms']:.1f} | "
+            f"{r['model_ms']:.1f} | {r['threads']} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

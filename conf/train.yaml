@@ -21,4 +21,7 @@ eval_rollouts: null          # valid rollouts in the final evaluation (null: all
 # `reference_dir` (train: all but the last, valid: the last).
 bootstrap: simulate
 bootstrap_rollouts: 20
-reference_dir: ${paths.root_dir}/../shared/reference/dpi-net-flex
+# The original release's FleX rollouts (data_<Env> folders; README: The original FleX data). Where the env's are
+# present, training ends with their rollout metrics too (flex/...); flex_eval=false skips that.
+reference_dir: ${oc.env:DPI_REFERENCE,${paths.root_dir}/data/flex}
+flex_eval: true

@@ -1,20 +1,22 @@
 """RolloutDataModule: (rollout, t) samples of rollout files as batched interaction graphs."""
+
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import lightning.pytorch as pl
-import numpy as np
 import torch
 from torch.utils.data import Dataset
 from torch_geometric.loader import DataLoader
 
 from dpi.errors import RolloutFileError
-from dpi.graph.builder import FrameState, GraphBuilder, RolloutStructure
+from dpi.graph.builder import GraphBuilder, RolloutStructure
 from dpi.graph.data import ParticleGraph
-from dpi.io.rollouts import RolloutSet, split_paths, step_velocities
+from dpi.io.rollouts import RolloutSet, StoredRollout, split_paths
 from dpi.io.stats import load_or_compute_stats
 from dpi.scene import Scene
+from dpi.state import FrameState, read_states
 
 
 class RolloutSamples(Dataset):
@@ -24,8 +26,7 @@ class RolloutSamples(Dataset):
         self.rollouts = rollouts
         self.builder = builder
         self.history = builder.scene.history
-        self.index = [(r, t) for r in range(len(rollouts))
-                      for t in range(self.history, self._num_frames(r) - 1)]
+        self.index = [(r, t) for r in range(len(rollouts)) for t in range(self.history, self._num_frames(r) - 1)]
         self._statics: dict[int, tuple[RolloutStructure, torch.Tensor]] = {}
         rollouts.close()  # reopened in each worker
 
@@ -42,8 +43,13 @@ class RolloutSamples(Dataset):
             rf, i = self.rollouts.locate(rollout)
             where = f"{rf.path}: rollout {i:05d}"
             structure = self.builder.structure(
-                rf.frames(i, "positions", 0, 1)[0], rf.static(i, "material"), rf.static(i, "instance"),
-                rf.static(i, "clusters"), rf.static(i, "shape_half_extents"), where=where)
+                rf.frames(i, "positions", 0, 1)[0],
+                rf.static(i, "material"),
+                rf.static(i, "instance"),
+                rf.static(i, "clusters"),
+                rf.static(i, "shape_half_extents"),
+                where=where,
+            )
             self._statics[rollout] = structure, self.builder.physical_params(rf.rollout_attrs(i), where=where)
         return self._statics[rollout]
 
@@ -56,58 +62,37 @@ class RolloutSamples(Dataset):
         structure, params = self.static(rollout)
         return self.builder.graph(structure, state, target, rollout=rollout, frame=t, params=params)
 
+    def frames(self, rollout: int) -> StoredRollout:
+        rf, i = self.rollouts.locate(rollout)
+        return rf.view(i)
+
     def states(self, rollout: int, t: int) -> tuple[FrameState, FrameState]:
         """The state at t (with H past velocities) and the state at t + 1."""
-        rf, i = self.rollouts.locate(rollout)
-        h, dt = self.history, rf.dt
-
-        def window(name: str) -> torch.Tensor:
-            """(H + 2, ..., 3) velocities of frames t-H .. t+1 and (2, ..., 3) positions of t, t+1."""
-            lo = max(t - h - 1, 0)
-            frames = rf.frames(i, name, lo, t + 2)
-            if t - h - 1 < 0:  # frame 0 has no predecessor: v_0 = 0
-                frames = np.concatenate([frames[:1], frames])
-            return torch.from_numpy(np.diff(frames, axis=0) / dt), torch.from_numpy(frames[-2:])
-
-        velocities, positions = window("positions")
-        if rf.has(i, "velocities"):
-            velocities = torch.from_numpy(rf.frames(i, "velocities", t - h, t + 2))
-        if rf.has(i, "shape_positions"):
-            # the shapes' motion over steps t-H .. t (dpi.io.rollouts.step_velocities); a target's is not read
-            frames = rf.frames(i, "shape_positions", t - h, t + 2)
-            shape_motion = torch.from_numpy(step_velocities(frames, dt)[:-1])
-            shape_positions = torch.from_numpy(frames[-2:])
-            shape_quats = torch.from_numpy(rf.frames(i, "shape_quats", t, t + 2))
-        else:
-            shape_motion, shape_positions, shape_quats = torch.zeros(h + 1, 0, 3), torch.zeros(2, 0, 3), torch.zeros(2, 0, 4)
-        rest = window("rest_positions") if self.builder.scene.has_plastic else None
-
-        def state(k: int) -> FrameState:
-            return FrameState(
-                positions=positions[k], velocities=velocities[k:k + h + 1].transpose(0, 1),
-                shape_positions=shape_positions[k], shape_velocities=shape_motion.transpose(0, 1),
-                shape_quats=shape_quats[k],
-                rest_positions=None if rest is None else rest[1][k],
-                rest_velocities=None if rest is None else rest[0][k:k + h + 1].transpose(0, 1),
-            )
-
-        return state(0), state(1)
+        return read_states(self.frames(rollout), t, self.history, self.rollouts.dt, self.builder.scene.has_plastic)
 
 
 class RolloutDataModule(pl.LightningDataModule):
     """Train and valid splits of `<data_dir>/<env>/` as batches of ParticleGraphs.
 
-    Normalisation statistics come from the train split only (`self.stats`).
+    `scene` is the model's (`Scene.for_model`) and `graph_settings` the model's `graph_settings`, so the
+    graphs are the ones the model is built for. Normalisation statistics come from the train split
+    only (`self.stats`).
     """
 
-    def __init__(self, data_dir: str, env: Mapping[str, Any], roots: int, hierarchy: bool = True,
-                 hierarchy_all: bool = False, relations: str = "radius", max_particles: int | None = None,
-                 neighbor_backend: str = "kdtree", batch_size: int = 4, num_workers: int = 0, seed: int = 0):
+    def __init__(
+        self,
+        data_dir: str,
+        scene: Scene,
+        graph_settings: Mapping[str, Any] | None = None,
+        neighbor_backend: str = "kdtree",
+        batch_size: int = 4,
+        num_workers: int = 0,
+        seed: int = 0,
+    ):
         super().__init__()
         self.data_dir = str(data_dir)
-        self.scene = Scene.from_config(env).with_hierarchy(int(roots), bool(hierarchy), bool(hierarchy_all))
-        self.builder = GraphBuilder(self.scene, neighbor_backend, seed=seed, relations=relations,
-                                    max_particles=max_particles)
+        self.scene = scene
+        self.builder = GraphBuilder(self.scene, neighbor_backend, seed=seed, **dict(graph_settings or {}))
         self.batch_size = int(batch_size)
         self.num_workers = int(num_workers)
         self.seed = int(seed)
@@ -121,11 +106,13 @@ class RolloutDataModule(pl.LightningDataModule):
         for split in ("train", "valid"):
             rollouts = RolloutSet(split_paths(self.data_dir, self.scene.name, split))
             if rollouts.env != self.scene.name:
-                raise RolloutFileError(f"{rollouts.paths[0]}: attribute env: expected {self.scene.name!r}, "
-                                       f"got {rollouts.env!r}")
+                raise RolloutFileError(
+                    f"{rollouts.paths[0]}: attribute env: expected {self.scene.name!r}, got {rollouts.env!r}"
+                )
             if abs(rollouts.dt - self.scene.dt) > 1e-9:
-                raise RolloutFileError(f"{rollouts.paths[0]}: attribute dt: expected {self.scene.dt} (env.dt), "
-                                       f"got {rollouts.dt}")
+                raise RolloutFileError(
+                    f"{rollouts.paths[0]}: attribute dt: expected {self.scene.dt} (env.dt), got {rollouts.dt}"
+                )
             self.rollouts[split] = rollouts
         # Recomputing the statistics reads (and so checks) every train rollout; valid is checked here.
         self.stats = load_or_compute_stats(self.rollouts["train"])
@@ -134,9 +121,14 @@ class RolloutDataModule(pl.LightningDataModule):
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
         generator = torch.Generator().manual_seed(self.seed)
-        return DataLoader(self.datasets[split], batch_size=self.batch_size, shuffle=shuffle,
-                          num_workers=self.num_workers, persistent_workers=self.num_workers > 0,
-                          generator=generator)
+        return DataLoader(
+            self.datasets[split],
+            batch_size=self.batch_size,
+            shuffle=shuffle,
+            num_workers=self.num_workers,
+            persistent_workers=self.num_workers > 0,
+            generator=generator,
+        )
 
     def train_dataloader(self) -> DataLoader:
         return self._loader("train", shuffle=True)

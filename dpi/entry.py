@@ -1,4 +1,5 @@
 """What every entry point shares: its run dir, and the JSON line it prints last."""
+
 from __future__ import annotations
 
 import json

@@ -1,4 +1,5 @@
 """Errors a user can cause, and how entry points report them."""
+
 from __future__ import annotations
 
 import functools

@@ -1,103 +1,71 @@
-"""python -m dpi.evaluate ckpt=<ckpt> [env=<env>] [data=<dir>] [split=valid]: rollout metrics.
+"""python -m dpi.evaluate ckpt=<ckpt> [data=<dir> | flex=true] [split=valid]: rollout metrics of a checkpoint.
 
-`ckpt` is a project checkpoint (`.ckpt`, which carries its env and model) or an original DPI-Net
-state_dict (`.pth`, read with `env=` and `model=` settings). `data` is a project data dir
-(`<data>/<env>/<split>.h5`) or an original per-frame layout dir (`<data>/<split>/<rollout>/<frame>.h5`),
-where that layout's own `stat.h5` normalises an original checkpoint.
+`ckpt` is a project checkpoint (`.ckpt`, which carries its env, model and train statistics) or an
+original DPI-Net state_dict (`.pth`, read with `env=` and `model=` settings). `data` is a project data dir
+(`<data>/<env>/<split>.h5`) or an original per-frame layout dir (`<data>/<split>/<rollout>/<frame>.h5`);
+`flex=true` picks the env's FleX rollouts in `reference_dir`. A project checkpoint is normalised by its
+own statistics; an original one by the layout's `stat.h5` (else the train split's statistics).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
 
 import hydra
-import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
-from tqdm import tqdm
 
 from dpi.entry import finish, output_dir
 from dpi.errors import UserError, exit_on_user_error
+from dpi.evaluation import evaluate_split, flex_dir, is_flex_layout, load_rollouts
 from dpi.graph.builder import GraphBuilder
-from dpi.io.rollouts import Rollout, RolloutSet, split_paths
+from dpi.io.rollouts import RolloutSet, split_paths
 from dpi.io.stats import load_or_compute_stats
-from dpi.metrics import rollout_metrics
-from dpi.rollout import StepTimer, rollout_model
-from dpi.scene import Scene
+from dpi.model.original import read_original_stats
+from tasks.checkpoints import load_original, load_task
 
 
-def evaluate_split(model: torch.nn.Module, builder: GraphBuilder, rollouts: RolloutSet | Sequence[Rollout],
-                   max_rollouts: int | None = None, progress: bool = True) -> dict:
-    """Open-loop rollouts of every rollout (or the first `max_rollouts`): mean and std over rollouts of
-    each metric, the per-rollout rollout MSE, and the time per step."""
-    count = len(rollouts) if max_rollouts is None else min(int(max_rollouts), len(rollouts))
-    timer = StepTimer()
-    per_rollout = []
-    for index in tqdm(range(count), desc="rollouts", unit="rollout", disable=not progress):
-        rollout = rollouts.rollout(index) if isinstance(rollouts, RolloutSet) else rollouts[index]
-        predicted = rollout_model(model, builder, rollout, builder.scene.dt, where=f"rollout {index}", timer=timer)
-        per_rollout.append(rollout_metrics(predicted.positions, rollout.positions, rollout.material))
-    result: dict = {"rollouts": count}
-    for key in per_rollout[0]:
-        values = [m[key] for m in per_rollout if key in m]
-        result[key] = float(np.mean(values))
-        result[f"{key}_std"] = float(np.std(values))
-    result["rollout_mse_per_rollout"] = [m["rollout_mse"] for m in per_rollout]
-    steps = max(timer.steps, 1)
-    result.update(graph_ms_per_step=1000 * timer.graph_seconds / steps, model_ms_per_step=1000 * timer.model_seconds / steps,
-                  relations_per_step=timer.relations / steps, threads=torch.get_num_threads(), device="cpu")
-    return result
+def _model_and_env(cfg: DictConfig) -> tuple[torch.nn.Module, dict]:
+    """The model to evaluate and the env config it was made for."""
+    given = cfg.get("env")
+    if Path(str(cfg.ckpt)).suffix != ".pth":
+        task = load_task(cfg.ckpt, cfg.device)
+        env = dict(task.hparams.env)
+        if given is not None and given.name != env["name"]:
+            raise UserError(
+                f"env={given.name}: the checkpoint was trained on {env['name']} (leave env out: a "
+                f"project checkpoint carries its env)"
+            )
+        return task.model, env
+    if given is None:
+        raise UserError(f"env: an original checkpoint ({cfg.ckpt}) needs env=<env> and its model settings")
+    env = OmegaConf.to_container(given, resolve=True)
+    data = _data(cfg, env)
+    if is_flex_layout(data, cfg.split) and (data / "stat.h5").is_file():
+        stats = read_original_stats(data / "stat.h5")
+    else:
+        stats = load_or_compute_stats(RolloutSet(split_paths(data, env["name"], "train")))
+    model_args = {
+        k: v
+        for k, v in OmegaConf.to_container(cfg.model, resolve=True).items()
+        if k not in ("_target_", "_partial_", "name", "features")
+    }
+    return load_original(cfg.ckpt, env, stats, model_args, cfg.device), env
 
 
-def is_original_layout(data: Path, split: str) -> bool:
-    return (data / split / "0" / "0.h5").is_file()
-
-
-def _model_args(cfg: DictConfig) -> dict:
-    args = OmegaConf.to_container(cfg.model, resolve=True)
-    for key in ("_target_", "_partial_", "name", "features"):
-        args.pop(key, None)
-    return args
-
-
-def load_model(cfg: DictConfig, data: Path) -> torch.nn.Module:
-    ckpt = Path(str(cfg.ckpt))
-    if not ckpt.is_file():
-        raise UserError(f"ckpt={ckpt}: no such file")
-    if ckpt.suffix == ".pth":
-        from dpi.model.original import load_original_checkpoint, read_original_stats
-
-        if is_original_layout(data, cfg.split):
-            stats = read_original_stats(data / "stat.h5")
-        else:
-            stats = load_or_compute_stats(RolloutSet(split_paths(data, cfg.env.name, "train")))
-        return load_original_checkpoint(ckpt, cfg.env, stats, **_model_args(cfg))
-    from tasks.dynamics import DynamicsTask
-
-    try:
-        task = DynamicsTask.load_from_checkpoint(ckpt, map_location="cpu")
-    except Exception as error:  # Lightning raises several kinds for a foreign file
-        raise UserError(f"ckpt={ckpt}: not a project checkpoint: {error}") from None
-    return task.model.eval()
-
-
-def load_rollouts(cfg: DictConfig, scene: Scene, data: Path) -> RolloutSet | list[Rollout]:
-    if is_original_layout(data, cfg.split):
-        from dpi.io.import_dpinet import rollout_dirs, import_rollout
-
-        env = OmegaConf.create({**OmegaConf.to_container(cfg.env, resolve=True), "name": scene.name})
-        return [import_rollout(env, scene, d) for d in rollout_dirs(data / cfg.split)]
-    return RolloutSet(split_paths(data, scene.name, cfg.split))
+def _data(cfg: DictConfig, env: dict) -> Path:
+    return flex_dir(str(cfg.reference_dir), env) if cfg.flex else Path(str(cfg.data))
 
 
 def evaluate(cfg: DictConfig) -> dict:
     torch.set_num_threads(int(cfg.threads))
-    data = Path(str(cfg.data))
-    model = load_model(cfg, data)
-    if model.scene.name != cfg.env.name:
-        raise UserError(f"env={cfg.env.name}: the checkpoint was trained on {model.scene.name}")
+    model, env = _model_and_env(cfg)
+    data = _data(cfg, env)
+    if not data.is_dir():
+        raise UserError(f"{'reference_dir' if cfg.flex else 'data'}: no such directory {data}")
     builder = GraphBuilder(model.scene, cfg.neighbor_backend, **model.graph_settings)
-    result = evaluate_split(model, builder, load_rollouts(cfg, model.scene, data), cfg.get("max_rollouts"))
+    rollouts = load_rollouts(env, data, cfg.split)
+    result = evaluate_split(model, builder, rollouts, cfg.get("max_rollouts"))
     result.update(env=model.scene.name, ckpt=str(cfg.ckpt), data=str(data), split=cfg.split)
     return result
 

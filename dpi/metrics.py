@@ -1,8 +1,11 @@
-"""Metrics, one definition each (DESIGN.md): rollout MSE, Chamfer distance."""
+"""Metrics, one definition each (docs/architecture.md): rollout MSE, Chamfer distance."""
+
 from __future__ import annotations
 
 import numpy as np
 import torch
+
+from dpi.materials import Material
 
 FIXED_STEPS = (1, 10, 30)
 
@@ -18,12 +21,13 @@ def step_mse(predicted: np.ndarray, truth: np.ndarray, mask: np.ndarray | None =
 def rollout_metrics(predicted: np.ndarray, truth: np.ndarray, material: np.ndarray) -> dict:
     """Rollout MSE over steps 1..T-1, at fixed steps, and per material (codes as in rollout files)."""
     per_step = step_mse(predicted, truth)
-    out = {"rollout_mse": float(per_step[1:].mean()),
-           **{f"mse_step_{s}": float(per_step[s]) for s in FIXED_STEPS if s < len(per_step)},
-           f"mse_step_{len(per_step) - 1}": float(per_step[-1])}
-    names = {0: "fluid", 1: "rigid", 2: "plastic"}
+    out = {
+        "rollout_mse": float(per_step[1:].mean()),
+        **{f"mse_step_{s}": float(per_step[s]) for s in FIXED_STEPS if s < len(per_step)},
+        f"mse_step_{len(per_step) - 1}": float(per_step[-1]),
+    }
     for code in np.unique(material):
-        out[f"rollout_mse_{names[int(code)]}"] = float(step_mse(predicted, truth, material == code)[1:].mean())
+        out[f"rollout_mse_{Material(int(code)).label}"] = float(step_mse(predicted, truth, material == code)[1:].mean())
     return out
 
 

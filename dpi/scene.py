@@ -3,24 +3,18 @@
 Nothing in the code is special-cased by env name: what a scene has (materials, hierarchies, shapes,
 boundary faces) is all here.
 """
+
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from enum import IntEnum
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from dpi.errors import ConfigError
+from dpi.materials import MATERIAL_NAMES, Material
 
-
-class Material(IntEnum):
-    """Material codes as stored in rollout files (`material` int8)."""
-
-    FLUID = 0
-    RIGID = 1
-    PLASTIC = 2
-
-
-MATERIAL_NAMES = {"fluid": Material.FLUID, "rigid": Material.RIGID, "plastic": Material.PLASTIC}
+# Model config keys that shape the scene (its roots) rather than the network.
+SCENE_KEYS = ("roots", "hierarchy", "hierarchy_all")
 
 
 @dataclass(frozen=True)
@@ -63,7 +57,7 @@ class Scene:
         return len(self.shapes)
 
     @classmethod
-    def from_config(cls, env: Mapping[str, Any]) -> "Scene":
+    def from_config(cls, env: Mapping[str, Any]) -> Scene:
         """Check an env config (a dict or DictConfig) and build the scene; errors name the key."""
         objects = tuple(_scene_object(i, obj) for i, obj in enumerate(_get(env, "objects", Sequence)))
         if not objects:
@@ -88,7 +82,14 @@ class Scene:
             raise ConfigError("env.contact_radius: expected > 0 when env.shapes is not empty")
         return scene
 
-    def with_hierarchy(self, roots: int, hierarchy: bool = True, every_object: bool = False) -> "Scene":
+    @classmethod
+    def for_model(cls, env: Mapping[str, Any], model: Mapping[str, Any]) -> Scene:
+        """The scene a model sees: the env with the model's hierarchy settings (`SCENE_KEYS` of its config)."""
+        return cls.from_config(env).with_hierarchy(
+            int(model.get("roots", 0)), bool(model.get("hierarchy", True)), bool(model.get("hierarchy_all", False))
+        )
+
+    def with_hierarchy(self, roots: int, hierarchy: bool = True, every_object: bool = False) -> Scene:
         """The same scene with `roots` roots per hierarchical object (every object if `every_object`),
         or none if `hierarchy` is off."""
         if roots < 0:

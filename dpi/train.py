@@ -1,8 +1,10 @@
 """python -m dpi.train env=<env> [model=<model>] [...]: fit, checkpoint, roll out the valid split.
 
-Creates the env's rollout files first when there are none (see `ensure_data`).
+Creates the env's rollout files first when there are none (see `ensure_data`). Where the FleX reference
+rollouts of the env are present (`reference_dir`), also rolls them out (`flex/...` metrics).
 Prints the metrics JSON (also in <run dir>/metrics.json) as its last line.
 """
+
 from __future__ import annotations
 
 import time
@@ -16,8 +18,13 @@ from omegaconf import DictConfig, OmegaConf
 
 from dpi.entry import finish, output_dir
 from dpi.errors import UserError, exit_on_user_error
-from dpi.evaluate import evaluate_split
+from dpi.evaluation import evaluate_split, flex_dir, load_rollouts
+from dpi.io.flex import rollout_dirs, run_import
+from dpi.io.rollouts import RolloutSet, split_paths
+from dpi.io.stats import load_or_compute_stats
 from dpi.scene import Scene
+from dpi.sim.generation import generate
+from dpi.sim.scenes import shape_extents_of
 
 GENERATE_CONFIG = Path(__file__).resolve().parents[1] / "conf" / "generate.yaml"
 
@@ -33,41 +40,57 @@ def ensure_data(cfg: DictConfig) -> None:
     if any(folder.glob("train*.h5")) or any(folder.glob("valid*.h5")):
         return
     if cfg.bootstrap == "simulate":
-        from dpi.generate import generate
-
         print(f"no rollout files in {folder}: simulating {cfg.bootstrap_rollouts} rollouts", flush=True)
         settings = OmegaConf.load(GENERATE_CONFIG).generate  # the generator's own defaults
         settings.n_rollouts = int(cfg.bootstrap_rollouts)
-        generate(OmegaConf.create({"env": OmegaConf.to_container(cfg.env, resolve=True), "seed": int(cfg.seed),
-                                   "paths": {"data_dir": str(cfg.paths.data_dir)}, "generate": settings}))
+        generate(
+            OmegaConf.create(
+                {
+                    "env": OmegaConf.to_container(cfg.env, resolve=True),
+                    "seed": int(cfg.seed),
+                    "paths": {"data_dir": str(cfg.paths.data_dir)},
+                    "generate": settings,
+                }
+            )
+        )
         return
     if cfg.bootstrap != "reference":
         raise UserError(f"bootstrap: expected simulate or reference, got {cfg.bootstrap!r}")
-    source = Path(str(cfg.reference_dir)) / f"data_{cfg.env.original_layout.name}"
+    source = flex_dir(str(cfg.reference_dir), cfg.env)
     if not (source / "valid").is_dir():
         raise UserError(f"reference_dir: no FleX rollouts at {source}")
-    from dpi.io.import_dpinet import rollout_dirs, run_import
-
     count = len(rollout_dirs(source / "valid"))
     if count < 2:
         raise UserError(f"{source}/valid: {count} rollout; a train and a valid split need 2")
-    regroup = {"train": {"from": "valid", "rollouts": list(range(count - 1))},
-               "valid": {"from": "valid", "rollouts": [count - 1]}}
+    regroup = {
+        "train": {"from": "valid", "rollouts": list(range(count - 1))},
+        "valid": {"from": "valid", "rollouts": [count - 1]},
+    }
     print(f"no rollout files in {folder}: importing the reference FleX rollouts from {source}", flush=True)
-    run_import(OmegaConf.create({"env": OmegaConf.to_container(cfg.env, resolve=True), "src": str(source),
-                                 "out": str(cfg.paths.data_dir), "splits": [], "regroup": regroup}))
+    run_import(
+        OmegaConf.create(
+            {
+                "env": OmegaConf.to_container(cfg.env, resolve=True),
+                "src": str(source),
+                "out": str(cfg.paths.data_dir),
+                "splits": [],
+                "regroup": regroup,
+            }
+        ),
+        shape_extents_of(cfg.env.name),
+    )
 
 
 def train(cfg: DictConfig) -> dict:
-    Scene.from_config(cfg.env).with_hierarchy(int(cfg.model.roots), bool(cfg.model.hierarchy),
-                                              bool(cfg.model.hierarchy_all))
+    env, model = OmegaConf.to_container(cfg.env, resolve=True), OmegaConf.to_container(cfg.model, resolve=True)
+    scene = Scene.for_model(env, model)  # the one scene of this run: datamodule, model and rollouts share it
     pl.seed_everything(int(cfg.seed), workers=True)
     torch.set_num_threads(int(cfg.threads))
     ensure_data(cfg)
-    datamodule = instantiate(cfg.datamodule)
+    stats = load_or_compute_stats(RolloutSet(split_paths(cfg.paths.data_dir, scene.name, "train")))
+    task = instantiate(cfg.task)(env=env, model=model, stats=stats, scene=scene)
+    datamodule = instantiate(cfg.datamodule, _partial_=True)(scene=scene, graph_settings=task.model.graph_settings)
     datamodule.setup("fit")
-    env, model = OmegaConf.to_container(cfg.env, resolve=True), OmegaConf.to_container(cfg.model, resolve=True)
-    task = instantiate(cfg.task)(env=env, model=model, stats=datamodule.stats)
     loggers = _children(cfg.get("logger"))
     trainer = instantiate(cfg.trainer, logger=loggers or False, callbacks=_children(cfg.get("callbacks")))
     started = time.perf_counter()
@@ -78,13 +101,32 @@ def train(cfg: DictConfig) -> dict:
     checkpoint = _best_checkpoint(trainer) if learns else None
     if checkpoint is not None:
         task = type(task).load_from_checkpoint(checkpoint, map_location="cpu")
-    result = evaluate_split(task.model, datamodule.builder, datamodule.rollouts["valid"],
-                            max_rollouts=cfg.get("eval_rollouts"))
-    result.update(env=datamodule.scene.name, model=cfg.model.name, train_seconds=round(seconds, 1),
-                  train_steps=int(trainer.global_step), checkpoint=None if checkpoint is None else str(checkpoint),
-                  parameters=sum(p.numel() for p in task.parameters()))
+    result = evaluate_split(
+        task.model, datamodule.builder, datamodule.rollouts["valid"], max_rollouts=cfg.get("eval_rollouts")
+    )
+    result.update(_flex_metrics(cfg, task.model, datamodule.builder))
+    result.update(
+        env=scene.name,
+        model=cfg.model.name,
+        train_seconds=round(seconds, 1),
+        train_steps=int(trainer.global_step),
+        checkpoint=None if checkpoint is None else str(checkpoint),
+        parameters=sum(p.numel() for p in task.parameters()),
+    )
     _close_loggers(loggers)
     return result
+
+
+def _flex_metrics(cfg: DictConfig, model: torch.nn.Module, builder) -> dict:
+    """Rollout metrics on the FleX reference rollouts of the env (`flex/<metric>`), where they are present."""
+    source = flex_dir(str(cfg.reference_dir), cfg.env)
+    if not cfg.get("flex_eval", True) or not (source / "valid").is_dir():
+        return {}
+    print(f"rolling out the FleX reference rollouts in {source}", flush=True)
+    result = evaluate_split(model, builder, load_rollouts(cfg.env, source, "valid"))
+    return {
+        f"flex/{key}": result[key] for key in ("rollouts", "rollout_mse", "rollout_mse_std", "rollout_mse_per_rollout")
+    }
 
 
 def _best_checkpoint(trainer: pl.Trainer) -> Path | None:

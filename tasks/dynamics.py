@@ -1,4 +1,5 @@
 """DynamicsTask: one-step training of a dynamics model, with open-loop rollouts at validation."""
+
 from __future__ import annotations
 
 import math
@@ -6,14 +7,16 @@ from typing import Any
 
 import lightning.pytorch as pl
 import torch
-from hydra.utils import instantiate
 from torch_geometric.data import Batch
 from torch_geometric.utils import scatter
 
-from dpi.evaluate import evaluate_split
+from dpi.evaluation import evaluate_split
 from dpi.graph.data import NodeType, ParticleGraph, RelationType
-from dpi.model.motion import next_positions, velocity_targets
-from dpi.rollout import advance
+from dpi.model.build import build_model
+from dpi.model.motion import velocity_targets
+from dpi.rollout import predict_positions
+from dpi.scene import Scene
+from dpi.state import advance, shape_state
 
 
 def add_input_noise(graph: ParticleGraph, std: float, dt: float) -> ParticleGraph:
@@ -40,10 +43,10 @@ def pushed_forward(model: torch.nn.Module, batch: ParticleGraph, dataset, steps:
     """The batch's samples (rollout r, frame t; `dataset` a RolloutSamples) rebuilt from the model's own
     prediction of frame t, made in `steps` steps (one number, or one per sample) from the true frame
     t - steps (or from the first frame a sample can start from); targets stay the true frame t + 1."""
-    builder, dt, plastic = dataset.builder, model.scene.dt, model.scene.has_plastic
+    builder, dt, history = dataset.builder, model.scene.dt, dataset.history
     samples = list(zip(batch.rollout.tolist(), batch.frame.tolist()))
     steps = [steps] * len(samples) if isinstance(steps, int) else steps
-    starts = [max(t - k, dataset.history) for (_, t), k in zip(samples, steps)]
+    starts = [max(t - k, history) for (_, t), k in zip(samples, steps)]
     states = [dataset.states(r, start)[0] for (r, _), start in zip(samples, starts)]
     for k in range(max(steps)):
         moving = [i for i, ((_, t), start) in enumerate(zip(samples, starts)) if start + k < t]
@@ -54,19 +57,19 @@ def pushed_forward(model: torch.nn.Module, batch: ParticleGraph, dataset, steps:
             structure, params = dataset.static(samples[i][0])
             graphs.append(builder.graph(structure, states[i], params=params))
             counts.append(structure.num_particles)
-        predicted = Batch.from_data_list(graphs).to(batch.pos.device)
-        actual, rest = next_positions(predicted, model(predicted), model.normalizer, dt, plastic)
-        actual, rest = actual.cpu(), None if rest is None else rest.cpu()  # graphs are built on the CPU
+        actual, rest = predict_positions(model, Batch.from_data_list(graphs), like=states[moving[0]].positions)
         actual = actual.split(counts)
         rest = rest.split(counts) if rest is not None else [None] * len(moving)
         for j, i in enumerate(moving):
             rollout, frame = samples[i][0], starts[i] + k + 1
-            states[i] = advance(states[i], actual[j], rest[j], dataset.states(rollout, frame)[0], dt)
+            shapes = shape_state(dataset.frames(rollout), frame, history, dt)
+            states[i] = advance(states[i], actual[j], rest[j], shapes, dt)
     graphs = []
     for (rollout, t), state in zip(samples, states):
         structure, params = dataset.static(rollout)
-        graphs.append(builder.graph(structure, state, dataset.states(rollout, t)[1], rollout=rollout, frame=t,
-                                    params=params))
+        graphs.append(
+            builder.graph(structure, state, dataset.states(rollout, t)[1], rollout=rollout, frame=t, params=params)
+        )
     return Batch.from_data_list(graphs).to(batch.pos.device)
 
 
@@ -74,7 +77,8 @@ class DynamicsTask(pl.LightningModule):
     """Trains `model` (a config with `_target_`) on normalised next velocities.
 
     `env`, `model` and `stats` are plain dicts saved as hyperparameters, so a checkpoint rebuilds
-    its model with `DynamicsTask.load_from_checkpoint(path)`.
+    its model with `DynamicsTask.load_from_checkpoint(path)`. `scene` is the env with the model's
+    roots (`Scene.for_model(env, model)`, built from them when not given).
 
     `pushforward`: the model first takes up to this many steps on its own (no gradient; per sample
     0..k, uniformly, so clean states stay in training) to reach the state at t it is trained on (the
@@ -82,13 +86,23 @@ class DynamicsTask(pl.LightningModule):
     a rollout needs.
     """
 
-    def __init__(self, env: dict, model: dict, stats: dict, lr: float = 1e-4, lr_factor: float = 0.8,
-                 lr_patience: int = 3, velocity_noise: float = 0.0, rollouts_per_validation: int = 1,
-                 pushforward: int = 0):
+    def __init__(
+        self,
+        env: dict,
+        model: dict,
+        stats: dict,
+        lr: float = 1e-4,
+        lr_factor: float = 0.8,
+        lr_patience: int = 3,
+        velocity_noise: float = 0.0,
+        rollouts_per_validation: int = 1,
+        pushforward: int = 0,
+        scene: Scene | None = None,
+    ):
         super().__init__()
-        self.save_hyperparameters()
-        self.model = instantiate({**model, "_partial_": False}, env=env, stats=stats, velocity_noise=velocity_noise)
-        self.scene = self.model.scene
+        self.save_hyperparameters(ignore=["scene"])
+        self.scene = scene if scene is not None else Scene.for_model(env, model)
+        self.model = build_model(model, self.scene, stats, velocity_noise)
 
     def forward(self, graph: ParticleGraph) -> torch.Tensor:
         return self.model(graph)
@@ -115,12 +129,14 @@ class DynamicsTask(pl.LightningModule):
         count = self.hparams.rollouts_per_validation
         if datamodule is None or count <= 0 or self.trainer.sanity_checking:
             return
-        result = evaluate_split(self.model, datamodule.builder, datamodule.rollouts["valid"], max_rollouts=count,
-                                progress=False)
+        result = evaluate_split(
+            self.model, datamodule.builder, datamodule.rollouts["valid"], max_rollouts=count, progress=False
+        )
         self.log("valid/rollout_mse", result["rollout_mse"], prog_bar=True)
 
     def configure_optimizers(self) -> dict[str, Any]:
         optimizer = torch.optim.Adam(self.parameters(), lr=self.hparams.lr, betas=(0.9, 0.999))
-        scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, mode="min", factor=self.hparams.lr_factor,
-                                                               patience=self.hparams.lr_patience)
+        scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(
+            optimizer, mode="min", factor=self.hparams.lr_factor, patience=self.hparams.lr_patience
+        )
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "monitor": "valid/loss"}}

@@ -3,10 +3,12 @@ import sys
 
 import pytest
 from hydra.utils import instantiate
+from omegaconf import OmegaConf
 
 from dpi.errors import ConfigError
-from dpi.scene import Material, Scene
-from tests.conftest import ENVS, ROOT, compose_config
+from dpi.materials import Material
+from dpi.scene import Scene
+from tests.helpers import ENVS, ROOT, compose_config
 
 
 @pytest.mark.parametrize("env", ENVS)
@@ -33,44 +35,66 @@ def test_an_experiment_overrides_the_primary_config(tmp_path):
     assert compose_config("train", ["experiment=cpu_fluidshake", "threads=1"], tmp_path).threads == 1
 
 
-def test_roots_override_reaches_the_model_and_datamodule(tmp_path):
-    cfg = compose_config("train", ["env=ricegrip", "model.roots=12"], tmp_path)
-    assert cfg.model.roots == 12 and cfg.datamodule.roots == 12
-    assert compose_config("train", ["env=ricegrip", "model=dpi_nohier"], tmp_path).datamodule.hierarchy is False
+def scene_of_model(*overrides) -> Scene:
+    cfg = compose_config("train", list(overrides))
+    return Scene.for_model(*(OmegaConf.to_container(c, resolve=True) for c in (cfg.env, cfg.model)))
+
+
+def test_roots_override_reaches_the_scene_the_model_and_datamodule_share():
+    assert scene_of_model("env=ricegrip", "model.roots=12").roots == 12
+    assert scene_of_model("env=ricegrip").roots == 30  # the env's default
+    assert not any(o.hierarchy for o in scene_of_model("env=ricegrip", "model=dpi_nohier").objects)
+    assert all(o.hierarchy for o in scene_of_model("env=boxbath", "model=hrn").objects)
 
 
 def test_cfg_job_prints_the_composed_config():
-    out = subprocess.run([sys.executable, "-m", "dpi.train", "env=ricegrip", "model.roots=30", "--cfg", "job"],
-                         cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "dpi.train", "env=ricegrip", "model.roots=30", "--cfg", "job"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     assert "name: ricegrip" in out
     assert "roots: 30" in out.split("model:")[1]
 
 
-@pytest.mark.parametrize("override, message", [
-    ("env=ricegrp", "Could not find 'env/ricegrp'"),
-    ("model.rootz=3", "Key 'rootz' is not in struct"),
-])
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("env=ricegrp", "Could not find 'env/ricegrp'"),
+        ("model.rootz=3", "Key 'rootz' is not in struct"),
+    ],
+)
 def test_bad_overrides_fail_at_start_with_hydras_message(override, message):
-    result = subprocess.run([sys.executable, "-m", "dpi.train", override, "--cfg", "job"], cwd=ROOT,
-                            capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, "-m", "dpi.train", override, "--cfg", "job"], cwd=ROOT, capture_output=True, text=True
+    )
     assert result.returncode != 0
     assert message in result.stderr
     assert "Traceback" not in result.stderr
 
 
 def test_bad_value_fails_with_one_line_naming_the_key(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "dpi.train", "env.neighbor_radius=-1",
-                             f"paths.root_dir={tmp_path}"], cwd=ROOT, capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, "-m", "dpi.train", "env.neighbor_radius=-1", f"paths.root_dir={tmp_path}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 2
     assert result.stderr.strip().splitlines() == ["error: env.neighbor_radius: expected > 0, got -1.0"]
 
 
-@pytest.mark.parametrize("edit, key", [
-    (lambda env: env.objects[0].__setitem__("material", "goo"), "env.objects[0].material"),
-    (lambda env: env.__setitem__("frames", 0), "env.frames"),
-    (lambda env: env.boundary.__setitem__("lower", [0.0]), "env.boundary.lower"),
-    (lambda env: env.__setitem__("objects", []), "env.objects"),
-])
+@pytest.mark.parametrize(
+    "edit, key",
+    [
+        (lambda env: env.objects[0].__setitem__("material", "goo"), "env.objects[0].material"),
+        (lambda env: env.__setitem__("frames", 0), "env.frames"),
+        (lambda env: env.boundary.__setitem__("lower", [0.0]), "env.boundary.lower"),
+        (lambda env: env.__setitem__("objects", []), "env.objects"),
+    ],
+)
 def test_scene_errors_name_the_key(edit, key, tmp_path):
     env = compose_config("train", ["env=boxbath"], tmp_path).env
     edit(env)
@@ -83,10 +107,16 @@ def test_negative_roots_is_a_config_error(tmp_path):
         Scene.from_config(compose_config("train", ["env=boxbath"], tmp_path).env).with_hierarchy(-1)
 
 
-@pytest.mark.parametrize("logger, names", [
-    ("csv", ["csv"]), ("tensorboard", ["tensorboard"]), ("wandb", ["wandb"]),
-    ("many", ["csv", "tensorboard", "wandb"]), ("none", []),
-])
+@pytest.mark.parametrize(
+    "logger, names",
+    [
+        ("csv", ["csv"]),
+        ("tensorboard", ["tensorboard"]),
+        ("wandb", ["wandb"]),
+        ("many", ["csv", "tensorboard", "wandb"]),
+        ("none", []),
+    ],
+)
 def test_logger_choices_instantiate(logger, names, tmp_path):
     cfg = compose_config("train", [f"logger={logger}"], tmp_path)
     assert sorted(cfg.get("logger") or {}) == sorted(names)

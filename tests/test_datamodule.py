@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 import torch
 from hydra.utils import instantiate
+from omegaconf import OmegaConf
 
 from dpi.errors import RolloutFileError
 from dpi.graph import NodeType
@@ -9,12 +10,14 @@ from dpi.io.rollouts import RolloutFile
 from dpi.model.motion import velocity_targets
 from dpi.model.normalizer import Normalizer
 from dpi.rollout import rollout_model
-from tests.conftest import compose_config
+from dpi.scene import Scene
+from tests.helpers import compose_config
 
 
 def datamodule(env, data, tmp_path, *overrides):
     cfg = compose_config("train", [f"env={env}", f"paths.data_dir={data}", *overrides], tmp_path)
-    dm = instantiate(cfg.datamodule)
+    env, model = OmegaConf.to_container(cfg.env, resolve=True), OmegaConf.to_container(cfg.model, resolve=True)
+    dm = instantiate(cfg.datamodule, _partial_=True)(scene=Scene.for_model(env, model))
     dm.setup("fit")
     return dm
 
@@ -28,9 +31,9 @@ def batches(loader, count):
     return out
 
 
-def test_zero_and_two_workers_give_the_same_batches(imported_data, tmp_path):
-    single = datamodule("boxbath", imported_data, tmp_path, "datamodule.batch_size=3")
-    multi = datamodule("boxbath", imported_data, tmp_path, "datamodule.batch_size=3", "datamodule.num_workers=2")
+def test_zero_and_two_workers_give_the_same_batches(simulated_data, tmp_path):
+    single = datamodule("boxbath", simulated_data, tmp_path, "datamodule.batch_size=3")
+    multi = datamodule("boxbath", simulated_data, tmp_path, "datamodule.batch_size=3", "datamodule.num_workers=2")
     for loader in ("train_dataloader", "val_dataloader"):
         for a, b in zip(batches(getattr(single, loader)(), 3), batches(getattr(multi, loader)(), 3)):
             assert a.num_graphs == b.num_graphs == 3
@@ -38,11 +41,11 @@ def test_zero_and_two_workers_give_the_same_batches(imported_data, tmp_path):
                 assert torch.equal(a[key], b[key])
 
 
-def test_samples_hold_the_state_and_next_positions(imported_data, tmp_path):
-    dm = datamodule("ricegrip", imported_data, tmp_path)
+def test_samples_hold_the_state_and_next_positions(simulated_data, tmp_path):
+    dm = datamodule("ricegrip", simulated_data, tmp_path)
     dataset = dm.datasets["valid"]
-    assert len(dataset) == 3 * (41 - 1 - 3)  # t = H .. T-2
-    with RolloutFile(imported_data / "ricegrip" / "valid.h5") as f:
+    assert len(dataset) == len(dm.rollouts["valid"]) * (41 - 1 - 3)  # t = H .. T-2
+    with RolloutFile(simulated_data / "ricegrip" / "valid.h5") as f:
         rollout = f.rollout(1)
     item = next(i for i, (r, t) in enumerate(dataset.index) if (r, t) == (1, 20))
     graph = dataset[item]
@@ -52,7 +55,7 @@ def test_samples_hold_the_state_and_next_positions(imported_data, tmp_path):
     np.testing.assert_array_equal(graph.pos[:n].numpy(), rollout.positions[20])
     np.testing.assert_array_equal(graph.target_pos[:n].numpy(), rollout.positions[21])
     np.testing.assert_array_equal(graph.target_rest_pos[:n].numpy(), rollout.rest_positions[21])
-    np.testing.assert_array_equal(graph.pos[n:n + 2].numpy(), rollout.shape_positions[20])
+    np.testing.assert_array_equal(graph.pos[n : n + 2].numpy(), rollout.shape_positions[20])
     assert graph.vel.shape == (graph.num_nodes, 4, 3)
     dt = 1 / 60
     for k, frame in enumerate(range(17, 21)):
@@ -62,7 +65,7 @@ def test_samples_hold_the_state_and_next_positions(imported_data, tmp_path):
         np.testing.assert_allclose(graph.rest_vel[:n, k].numpy(), expected_rest, rtol=1e-5, atol=1e-5)
         # the fingers' motion over each step, up to the one being predicted (their control input)
         expected_shapes = (rollout.shape_positions[frame + 1] - rollout.shape_positions[frame]) / dt
-        np.testing.assert_allclose(graph.vel[n:n + 2, k].numpy(), expected_shapes, rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(graph.vel[n : n + 2, k].numpy(), expected_shapes, rtol=1e-5, atol=1e-5)
     assert set(dm.stats) >= {"position", "velocity", "rest_position", "rest_velocity"}
 
 
@@ -73,6 +76,7 @@ class RecordingModel(torch.nn.Module):
     def __init__(self, dataset, normalizer, dt):
         super().__init__()
         self.dataset, self.normalizer, self.dt, self.graphs = dataset, normalizer, dt, []
+        self.scene = dataset.builder.scene
 
     def forward(self, graph):
         t = len(self.graphs) + self.dataset.history
@@ -82,10 +86,10 @@ class RecordingModel(torch.nn.Module):
         return velocity_targets(graph, self.normalizer, self.dt, plastic=True)
 
 
-def test_a_rollout_reads_the_graphs_training_reads(imported_data, tmp_path):
-    dm = datamodule("ricegrip", imported_data, tmp_path)
+def test_a_rollout_reads_the_graphs_training_reads(simulated_data, tmp_path):
+    dm = datamodule("ricegrip", simulated_data, tmp_path)
     dataset = dm.datasets["valid"]
-    with RolloutFile(imported_data / "ricegrip" / "valid.h5") as f:
+    with RolloutFile(simulated_data / "ricegrip" / "valid.h5") as f:
         rollout = f.rollout(0)
     model = RecordingModel(dataset, Normalizer(dm.stats), 1 / 60)
     rollout_model(model, dm.builder, rollout, 1 / 60)
@@ -97,19 +101,19 @@ def test_a_rollout_reads_the_graphs_training_reads(imported_data, tmp_path):
             torch.testing.assert_close(model.graphs[t - h][key], sample[key], rtol=1e-4, atol=1e-4)
 
 
-def test_recorded_velocities_are_used_where_the_file_has_them(imported_data, tmp_path):
-    dm = datamodule("fluidfall", imported_data, tmp_path)
+def test_recorded_velocities_are_used_where_the_file_has_them(simulated_data, tmp_path):
+    dm = datamodule("fluidfall", simulated_data, tmp_path)
     graph = dm.datasets["valid"][0]
-    with RolloutFile(imported_data / "fluidfall" / "valid.h5") as f:
+    with RolloutFile(simulated_data / "fluidfall" / "valid.h5") as f:
         rollout = f.rollout(0)
     np.testing.assert_array_equal(graph.vel[:, 0].numpy(), rollout.velocities[0])
     assert np.abs(rollout.velocities[0]).max() > 0.1
 
 
-def test_data_of_another_env_is_refused(imported_data, tmp_path):
+def test_data_of_another_env_is_refused(simulated_data, tmp_path):
     (tmp_path / "data" / "boxbath").mkdir(parents=True)
     for split in ("train", "valid"):
-        (tmp_path / "data" / "boxbath" / f"{split}.h5").symlink_to(imported_data / "fluidfall" / f"{split}.h5")
+        (tmp_path / "data" / "boxbath" / f"{split}.h5").symlink_to(simulated_data / "fluidfall" / f"{split}.h5")
     with pytest.raises(RolloutFileError, match="attribute env: expected 'boxbath', got 'fluidfall'"):
         datamodule("boxbath", tmp_path / "data", tmp_path)
 

@@ -4,17 +4,21 @@ import sys
 
 import numpy as np
 import pytest
-
 from omegaconf import OmegaConf
 
-from dpi.generate import _simulate_part, generate
 from dpi.io.rollouts import RolloutFile, RolloutSet, split_paths
-from tests.conftest import ENVS, ROOT, compose_config
+from dpi.sim.generation import _simulate_part, generate
+from tests.helpers import ENVS, ROOT, compose_config
 
 
 def run_cli(tmp_path, *overrides):
-    out = subprocess.run([sys.executable, "-m", "dpi.generate", f"paths.root_dir={tmp_path}", *overrides], cwd=ROOT,
-                         capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "dpi.generate", f"paths.root_dir={tmp_path}", *overrides],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     return json.loads(out.strip().splitlines()[-1])
 
 
@@ -36,10 +40,13 @@ def test_the_same_seed_gives_the_same_bytes(tmp_path):
     for name in ("a", "b"):
         run_cli(tmp_path, "env=fluidfall", "generate.n_rollouts=3", f"paths.data_dir={tmp_path / name}", "seed=5")
     for split in ("train", "valid"):
-        assert (tmp_path / "a" / "fluidfall" / f"{split}.h5").read_bytes() == \
-               (tmp_path / "b" / "fluidfall" / f"{split}.h5").read_bytes()
+        assert (tmp_path / "a" / "fluidfall" / f"{split}.h5").read_bytes() == (
+            tmp_path / "b" / "fluidfall" / f"{split}.h5"
+        ).read_bytes()
     run_cli(tmp_path, "env=fluidfall", "generate.n_rollouts=3", f"paths.data_dir={tmp_path / 'c'}", "seed=6")
-    assert (tmp_path / "c" / "fluidfall" / "train.h5").read_bytes() != (tmp_path / "a" / "fluidfall" / "train.h5").read_bytes()
+    assert (tmp_path / "c" / "fluidfall" / "train.h5").read_bytes() != (
+        tmp_path / "a" / "fluidfall" / "train.h5"
+    ).read_bytes()
 
 
 def config(tmp_path, *overrides):
@@ -48,7 +55,9 @@ def config(tmp_path, *overrides):
 
 def test_an_interrupted_run_keeps_finished_rollouts_and_redoes_the_rest(tmp_path):
     whole = generate(config(tmp_path, "generate.n_rollouts=5"))
-    reference = {s: [r.positions for r in RolloutFile(tmp_path / "data" / "fluidfall" / f"{s}.h5")] for s in ("train", "valid")}
+    reference = {
+        s: [r.positions for r in RolloutFile(tmp_path / "data" / "fluidfall" / f"{s}.h5")] for s in ("train", "valid")
+    }
     for split in ("train", "valid"):
         (tmp_path / "data" / "fluidfall" / f"{split}.h5").unlink()
     # an earlier run finished train rollouts 0 and 2, and left a half-written temporary file
@@ -70,8 +79,15 @@ def test_shards_together_are_the_whole_split(tmp_path):
     generate(config(tmp_path, "generate.n_rollouts=7"))
     whole = RolloutSet(split_paths(tmp_path / "data", "fluidfall", "train"))
     for shard in range(3):
-        generate(config(tmp_path / "sharded", "generate.n_rollouts=7", f"generate.shard={shard}", "generate.num_shards=3",
-                        f"paths.data_dir={tmp_path / 'sharded' / 'data'}"))
+        generate(
+            config(
+                tmp_path / "sharded",
+                "generate.n_rollouts=7",
+                f"generate.shard={shard}",
+                "generate.num_shards=3",
+                f"paths.data_dir={tmp_path / 'sharded' / 'data'}",
+            )
+        )
     sharded = RolloutSet(split_paths(tmp_path / "sharded" / "data", "fluidfall", "train"))
     assert len(sharded) == len(whole) == 6 and len(sharded.paths) == 3
     for i in range(len(whole)):
@@ -79,7 +95,14 @@ def test_shards_together_are_the_whole_split(tmp_path):
 
 
 def test_bad_settings_fail_with_one_line(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "dpi.generate", "env=boxbath", "generate.n_rollouts=1",
-                             f"paths.root_dir={tmp_path}"], cwd=ROOT, capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, "-m", "dpi.generate", "env=boxbath", "generate.n_rollouts=1", f"paths.root_dir={tmp_path}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 2
-    assert result.stderr.strip().splitlines()[-1] == "error: generate.n_rollouts: expected >= 2 (a train and a valid rollout), got 1"
+    assert (
+        result.stderr.strip().splitlines()[-1]
+        == "error: generate.n_rollouts: expected >= 2 (a train and a valid rollout), got 1"
+    )

@@ -5,17 +5,16 @@ import pytest
 import torch
 from torch_geometric.data import Batch
 
+from datamodules.rollouts import RolloutSamples
+from dpi.clustering import kmeans
 from dpi.errors import ConfigError
 from dpi.graph import NodeType, RelationType
 from dpi.graph.builder import GraphBuilder, root_means
-from dpi.graph.hierarchy import kmeans
 from dpi.graph.neighbors import radius_pairs
 from dpi.graph.shapes import box_surface_distance, box_surface_offsets
-from dpi.io.rollouts import RolloutFile
+from dpi.io.rollouts import RolloutFile, RolloutSet
 from dpi.scene import Scene
-from datamodules.rollouts import RolloutSamples
-from dpi.io.rollouts import RolloutSet
-from tests.conftest import ENVS, compose_config
+from tests.helpers import ENVS, compose_config
 
 
 def scene_of(env, *overrides):
@@ -30,10 +29,11 @@ def edge_set(edge_index):
 def test_fluidfall_first_frame_matches_a_pairwise_count(imported_data):
     with RolloutFile(imported_data / "fluidfall" / "valid.h5") as f:
         points = f.rollout(0).positions[0].astype(np.float64)
-    pairwise = sum(1 for i in range(len(points)) for j in range(len(points))
-                   if math.dist(points[i], points[j]) < 0.08)
-    assert 5000 < pairwise < 5400  # the reference README: about 5.2 thousand, self-loops included
-    samples = RolloutSamples(RolloutSet([imported_data / "fluidfall" / "valid.h5"]), GraphBuilder(scene_of("fluidfall")))
+    pairwise = sum(1 for i in range(len(points)) for j in range(len(points)) if math.dist(points[i], points[j]) < 0.08)
+    assert 5000 < pairwise < 5400  # the original release's notes: about 5.2 thousand, self-loops included
+    samples = RolloutSamples(
+        RolloutSet([imported_data / "fluidfall" / "valid.h5"]), GraphBuilder(scene_of("fluidfall"))
+    )
     graph = samples[0]
     assert graph.frame == 0
     assert int((graph.relation_type == RelationType.PARTICLE_PARTICLE).sum()) == pairwise
@@ -42,8 +42,8 @@ def test_fluidfall_first_frame_matches_a_pairwise_count(imported_data):
 
 
 @pytest.mark.parametrize("env", ENVS)
-def test_torch_cluster_and_kdtree_agree(env, imported_data):
-    with RolloutFile(imported_data / env / "valid.h5") as f:
+def test_torch_cluster_and_kdtree_agree(env, simulated_data):
+    with RolloutFile(simulated_data / env / "valid.h5") as f:
         for rollout in f:
             for t in (0, rollout.num_frames // 2, rollout.num_frames - 1):
                 points = rollout.positions[t]
@@ -63,7 +63,9 @@ def test_box_surface_distance():
     d = box_surface_distance(points, torch.zeros(1, 3), torch.tensor([[0.0, 0, 0, 1]]), torch.tensor([[1.0, 2, 3]]))
     torch.testing.assert_close(d[:, 0], torch.tensor([-1.0, 1.0, math.sqrt(2), -0.5]))
     # rotated a quarter turn about y, the box's x extent lies along z
-    d = box_surface_distance(torch.tensor([[0.0, 0, 2.5]]), torch.zeros(1, 3), quarter_turn_y, torch.tensor([[2.0, 1, 0.5]]))
+    d = box_surface_distance(
+        torch.tensor([[0.0, 0, 2.5]]), torch.zeros(1, 3), quarter_turn_y, torch.tensor([[2.0, 1, 0.5]])
+    )
     torch.testing.assert_close(d, torch.tensor([[0.5]]))
 
 
@@ -79,28 +81,36 @@ def test_box_surface_offsets_point_out_of_a_wall_from_inside():
     ends = torch.diagonal(box_surface_distance(points + offsets, centres, quats, half))
     assert ends.abs().max() < 1e-5
     # just inside the top face of an axis-aligned floor: the way out is up
-    offset, depth = box_surface_offsets(torch.tensor([[0.2, 0.04, 0.0]]), torch.zeros(1, 3),
-                                        torch.tensor([[0.0, 0.0, 0.0, 1.0]]), half[:1])
+    offset, depth = box_surface_offsets(
+        torch.tensor([[0.2, 0.04, 0.0]]), torch.zeros(1, 3), torch.tensor([[0.0, 0.0, 0.0, 1.0]]), half[:1]
+    )
     assert torch.allclose(offset, torch.tensor([[0.0, 0.01, 0.0]]), atol=1e-6) and depth.item() < 0
 
 
-def test_fluidshake_walls_relate_as_in_the_original(imported_data):
+def test_fluidshake_walls_relate_as_in_the_original(simulated_data):
     """Before the first splash, contact_radius 0.0875 from the surface is the original rule:
     within 0.1 of each wall's centre plane, on the inner side."""
-    samples = RolloutSamples(RolloutSet([imported_data / "fluidshake" / "valid.h5"]), GraphBuilder(scene_of("fluidshake")))
+    samples = RolloutSamples(
+        RolloutSet([simulated_data / "fluidshake" / "valid.h5"]), GraphBuilder(scene_of("fluidshake"))
+    )
     for t in (0, 10, 25):
         graph = samples[t]
         n = int((graph.node_type == NodeType.PARTICLE).sum())
-        p, walls = graph.pos[:n].double(), graph.pos[n:n + 5].double()
-        gaps = [p[:, 1] - walls[0, 1], p[:, 0] - walls[1, 0], walls[2, 0] - p[:, 0], p[:, 2] - walls[3, 2],
-                walls[4, 2] - p[:, 2]]
+        p, walls = graph.pos[:n].double(), graph.pos[n : n + 5].double()
+        gaps = [
+            p[:, 1] - walls[0, 1],
+            p[:, 0] - walls[1, 0],
+            walls[2, 0] - p[:, 0],
+            p[:, 2] - walls[3, 2],
+            walls[4, 2] - p[:, 2],
+        ]
         original = {(n + w, int(i)) for w, gap in enumerate(gaps) for i in torch.nonzero(gap < 0.1).flatten()}
         contact = graph.edge_index[:, graph.relation_type == RelationType.SHAPE_PARTICLE]
         assert edge_set(contact) == original
 
 
-def test_rigid_cube_has_roots_from_the_file_and_no_internal_relations(imported_data):
-    samples = RolloutSamples(RolloutSet([imported_data / "boxbath" / "valid.h5"]), GraphBuilder(scene_of("boxbath")))
+def test_rigid_cube_has_roots_from_the_file_and_no_internal_relations(simulated_data):
+    samples = RolloutSamples(RolloutSet([simulated_data / "boxbath" / "valid.h5"]), GraphBuilder(scene_of("boxbath")))
     graph = samples[40]
     rollout = samples.rollouts.rollout(0)
     leaf = graph.edge_index[:, graph.relation_type == RelationType.PARTICLE_PARTICLE]
@@ -113,19 +123,23 @@ def test_rigid_cube_has_roots_from_the_file_and_no_internal_relations(imported_d
     from_root = graph.edge_index[:, graph.relation_type == RelationType.ROOT_TO_LEAF]
     assert edge_set(from_root) == edge_set(to_root.flip(0))
     root_root = graph.edge_index[:, graph.relation_type == RelationType.ROOT_TO_ROOT]
-    assert root_root.shape[1] == 64 and edge_set(root_root) == {(a, b) for a in range(1024, 1032) for b in range(1024, 1032)}
+    assert root_root.shape[1] == 64 and edge_set(root_root) == {
+        (a, b) for a in range(1024, 1032) for b in range(1024, 1032)
+    }
     for root in range(8):
         members = rollout.clusters[:64] == root
-        torch.testing.assert_close(graph.pos[first_root + root], torch.as_tensor(rollout.positions[40, :64][members].mean(0)))
+        torch.testing.assert_close(
+            graph.pos[first_root + root], torch.as_tensor(rollout.positions[40, :64][members].mean(0))
+        )
     assert (graph.material[first_root:] == 1).all() and (graph.object_index[first_root:] == 0).all()
 
 
-def test_other_root_counts_come_from_deterministic_kmeans(imported_data):
+def test_other_root_counts_come_from_deterministic_kmeans(simulated_data):
     for roots in (4, 12):
         builder = GraphBuilder(scene_of("ricegrip", f"model.roots={roots}"))
-        samples = RolloutSamples(RolloutSet([imported_data / "ricegrip" / "valid.h5"]), builder)
+        samples = RolloutSamples(RolloutSet([simulated_data / "ricegrip" / "valid.h5"]), builder)
         first = samples.structure(0).root_of
-        again = RolloutSamples(RolloutSet([imported_data / "ricegrip" / "valid.h5"]), builder).structure(0).root_of
+        again = RolloutSamples(RolloutSet([simulated_data / "ricegrip" / "valid.h5"]), builder).structure(0).root_of
         assert torch.equal(first, again)
         assert sorted(first.unique().tolist()) == list(range(roots))
         graph = samples[0]
@@ -133,17 +147,19 @@ def test_other_root_counts_come_from_deterministic_kmeans(imported_data):
         assert int((graph.relation_type == RelationType.ROOT_TO_ROOT).sum()) == roots * roots
 
 
-def test_no_hierarchy_builds_no_root_relations(imported_data):
-    samples = RolloutSamples(RolloutSet([imported_data / "ricegrip" / "valid.h5"]),
-                             GraphBuilder(scene_of("ricegrip", "model=dpi_nohier")))
+def test_no_hierarchy_builds_no_root_relations(simulated_data):
+    samples = RolloutSamples(
+        RolloutSet([simulated_data / "ricegrip" / "valid.h5"]), GraphBuilder(scene_of("ricegrip", "model=dpi_nohier"))
+    )
     graph = samples[5]
     assert set(graph.relation_type.unique().tolist()) == {RelationType.PARTICLE_PARTICLE, RelationType.SHAPE_PARTICLE}
     assert not (graph.node_type == NodeType.ROOT).any()
 
 
-def test_more_roots_than_particles_is_a_config_error(imported_data):
-    samples = RolloutSamples(RolloutSet([imported_data / "boxbath" / "valid.h5"]),
-                             GraphBuilder(scene_of("boxbath", "model.roots=65")))
+def test_more_roots_than_particles_is_a_config_error(simulated_data):
+    samples = RolloutSamples(
+        RolloutSet([simulated_data / "boxbath" / "valid.h5"]), GraphBuilder(scene_of("boxbath", "model.roots=65"))
+    )
     with pytest.raises(ConfigError, match="model.roots: 65 roots for object 'cube' of 64 particles"):
         samples[0]
 
@@ -153,7 +169,7 @@ def test_kmeans_is_deterministic_and_separates_blobs():
     blobs = np.concatenate([rng.normal(c, 0.01, size=(30, 3)) for c in ([0, 0, 0], [1, 0, 0], [0, 1, 0])])
     labels = kmeans(blobs, 3)
     assert np.array_equal(labels, kmeans(blobs, 3))
-    assert [len(set(labels[i * 30:(i + 1) * 30])) for i in range(3)] == [1, 1, 1]
+    assert [len(set(labels[i * 30 : (i + 1) * 30])) for i in range(3)] == [1, 1, 1]
     assert len(set(labels)) == 3
 
 
@@ -164,8 +180,8 @@ def test_root_means():
 
 
 @pytest.mark.parametrize("env", ENVS)
-def test_a_batch_of_three_equals_the_three_graphs(env, imported_data):
-    samples = RolloutSamples(RolloutSet([imported_data / env / "valid.h5"]), GraphBuilder(scene_of(env)))
+def test_a_batch_of_three_equals_the_three_graphs(env, simulated_data):
+    samples = RolloutSamples(RolloutSet([simulated_data / env / "valid.h5"]), GraphBuilder(scene_of(env)))
     graphs = [samples[i] for i in (3, len(samples) // 2, len(samples) - 1)]
     batch = Batch.from_data_list(graphs)
     offset = objects = 0

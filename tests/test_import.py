@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dpi.io.rollouts import RolloutFile
-from tests.conftest import ORIGINAL_NAMES, ROOT, needs_reference, reference_dir
+from tests.helpers import ORIGINAL_NAMES, ROOT, needs_reference, reference_dir
 
 
 def frame(env, rollout, t):
@@ -77,14 +77,31 @@ def test_ricegrip_keeps_rest_positions_clusters_and_parameters(imported_data):
 @pytest.mark.parametrize("env", ["fluidfall", "boxbath", "fluidshake", "ricegrip"])
 def test_every_env_imports_through_the_cli_and_validates(env, tmp_path):
     src = reference_dir() / f"data_{ORIGINAL_NAMES[env]}"
-    result = subprocess.run([sys.executable, "-m", "dpi.io.import_dpinet", f"src={src}", f"env={env}",
-                             f"out={tmp_path / 'data'}", f"paths.root_dir={tmp_path}"], cwd=ROOT,
-                            capture_output=True, text=True, check=True)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "dpi.import_flex",
+            f"src={src}",
+            f"env={env}",
+            f"out={tmp_path / 'data'}",
+            f"paths.root_dir={tmp_path}",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     summary = json.loads(result.stdout.strip().splitlines()[-1])
     assert summary["rollouts"] == 3 and summary["env"] == env
     assert summary["shapes"] == {"fluidfall": 0, "boxbath": 0, "fluidshake": 5, "ricegrip": 2}[env]
-    check = subprocess.run([sys.executable, "-m", "dpi.io.validate", summary["files"][0]], cwd=ROOT,
-                           capture_output=True, text=True, check=True)
+    check = subprocess.run(
+        [sys.executable, "-m", "dpi.io.validate", summary["files"][0]],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert json.loads(check.stdout)["rollouts"] == 3
     metrics = list((tmp_path / "outputs").rglob("metrics.json"))
     assert len(metrics) == 1 and json.loads(metrics[0].read_text()) == summary
@@ -98,21 +115,41 @@ def broken_copy(tmp_path, edit):
 
 
 @needs_reference
-@pytest.mark.parametrize("edit, message", [
-    (lambda v: (v / "1" / "57.h5").unlink(), "valid/1: missing frame files ['57.h5']"),
-    (lambda v: _rewrite(v / "2" / "3.h5", "positions", np.zeros((189, 2), np.float32)),
-     "valid/2/3.h5: positions: expected shape (189, 3) as in frame 0, got (189, 2)"),
-    (lambda v: [_rewrite(v / "0" / f"{t}.h5", "positions", np.zeros((150, 3), np.float32)) for t in range(121)],
-     "valid/0/0.h5: positions: 150 particles do not split into the objects [64, 125]"),
-    (lambda v: _rewrite(v / "0" / "0.h5", "positions", np.zeros((150, 3), np.float32)),
-     "valid/0/1.h5: positions: expected shape (150, 3) as in frame 0, got (189, 3)"),
-    (lambda v: (v / "0" / "9.h5").write_bytes(b"not hdf5"), "valid/0/9.h5: unreadable frame file"),
-])
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda v: (v / "1" / "57.h5").unlink(), "valid/1: missing frame files ['57.h5']"),
+        (
+            lambda v: _rewrite(v / "2" / "3.h5", "positions", np.zeros((189, 2), np.float32)),
+            "valid/2/3.h5: positions: expected shape (189, 3) as in frame 0, got (189, 2)",
+        ),
+        (
+            lambda v: [_rewrite(v / "0" / f"{t}.h5", "positions", np.zeros((150, 3), np.float32)) for t in range(121)],
+            "valid/0/0.h5: positions: 150 particles do not split into the objects [64, 125]",
+        ),
+        (
+            lambda v: _rewrite(v / "0" / "0.h5", "positions", np.zeros((150, 3), np.float32)),
+            "valid/0/1.h5: positions: expected shape (150, 3) as in frame 0, got (189, 3)",
+        ),
+        (lambda v: (v / "0" / "9.h5").write_bytes(b"not hdf5"), "valid/0/9.h5: unreadable frame file"),
+    ],
+)
 def test_bad_original_layout_fails_with_one_line(tmp_path, edit, message):
     src = broken_copy(tmp_path, edit)
-    result = subprocess.run([sys.executable, "-m", "dpi.io.import_dpinet", f"src={src}", "env=fluidfall",
-                             f"out={tmp_path / 'data'}", f"paths.root_dir={tmp_path}"], cwd=ROOT,
-                            capture_output=True, text=True)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "dpi.import_flex",
+            f"src={src}",
+            "env=fluidfall",
+            f"out={tmp_path / 'data'}",
+            f"paths.root_dir={tmp_path}",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 2
     lines = [line for line in result.stderr.splitlines() if line.startswith("error:")]
     assert len(lines) == 1 and message in lines[0], result.stderr

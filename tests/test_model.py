@@ -1,51 +1,32 @@
 import numpy as np
 import pytest
 import torch
-from omegaconf import OmegaConf
 from torch_geometric.data import Batch
 
 from dpi.errors import ConfigError
 from dpi.graph.builder import FrameState, GraphBuilder
 from dpi.graph.data import NodeType
-from dpi.io.rollouts import RolloutFile, RolloutSet, derive_velocities
+from dpi.io.rollouts import RolloutFile, RolloutSet
 from dpi.io.stats import load_or_compute_stats
+from dpi.materials import Material
 from dpi.metrics import rollout_metrics
-from dpi.model import DPINet
 from dpi.model.motion import next_positions, velocity_targets
 from dpi.model.normalizer import Normalizer
 from dpi.model.original import load_original_checkpoint, read_original_stats
 from dpi.rollout import rollout_model
-from dpi.scene import Material
-from datamodules.rollouts import RolloutSamples
-from tests.conftest import ENVS, compose_config, needs_reference, reference_dir
+from tests.helpers import ENVS, env_of, needs_reference, reference_dir, samples_for, tiny_model
 
 CHECKPOINT = "checkpoints/FluidFall_net_epoch_12_iter_180000.pth"
-TINY = {"particle_hidden": 16, "relation_hidden": 16, "effect": 16}
-
-
-def env_of(env):
-    return OmegaConf.to_container(compose_config("train", [f"env={env}"]).env, resolve=True)
-
-
-def tiny_model(env, data, **args):
-    stats = load_or_compute_stats(RolloutSet([data / env / "train.h5"]))
-    torch.manual_seed(0)
-    cfg_env = env_of(env)
-    return DPINet(cfg_env, stats, roots=cfg_env["roots"], **{**TINY, **args})
-
-
-def samples_for(model, data, env):
-    return RolloutSamples(RolloutSet([data / env / "valid.h5"]), GraphBuilder(model.scene, **model.graph_settings))
 
 
 def reference_forward(sd, pos, vel, stats):
-    """The original FluidFall model, written out from the README's description of its wiring."""
+    """The original FluidFall model, written out from the original release's description of its wiring."""
     norm = lambda x, s: (x - torch.tensor(s["mean"], dtype=torch.float32)) / torch.tensor(s["std"], dtype=torch.float32)
     state = torch.cat([norm(pos, stats["position"]), norm(vel, stats["velocity"])], 1)
     n = len(pos)
     attr = torch.cat([torch.ones(n, 1), torch.zeros(n, 6)], 1)
     gaps = pos[:, None] - pos[None]
-    receiver, sender = torch.nonzero((gaps * gaps).sum(-1) < 0.08 ** 2, as_tuple=True)
+    receiver, sender = torch.nonzero((gaps * gaps).sum(-1) < 0.08**2, as_tuple=True)
     lin = lambda x, name: x @ sd[name + ".weight"].T + sd[name + ".bias"]
     code = torch.cat([attr, state], 1)
     for layer in (0, 2):
@@ -90,7 +71,7 @@ def test_reference_checkpoint_reproduces_the_original_rollout(imported_data):
         rollout = f.rollout(0)
     predicted = rollout_model(model, GraphBuilder(model.scene), rollout, 1 / 60)
     metrics = rollout_metrics(predicted.positions, rollout.positions, rollout.material)
-    # the original implementation on this rollout (reference README)
+    # the original implementation on this rollout (the original release's notes)
     assert metrics["mse_step_1"] == pytest.approx(4.222e-08, rel=0.01)
     assert metrics["mse_step_10"] == pytest.approx(1.050e-05, rel=0.02)
     assert metrics["mse_step_120"] == pytest.approx(1.197e-03, rel=0.05)
@@ -98,26 +79,39 @@ def test_reference_checkpoint_reproduces_the_original_rollout(imported_data):
 
 
 def state_of(graph, n, s):
-    return FrameState(positions=graph.pos[:n], velocities=graph.vel[:n], shape_positions=graph.pos[n:n + s],
-                      shape_velocities=graph.vel[n:n + s], shape_quats=graph.quat[n:n + s] if s else torch.zeros(0, 4))
+    return FrameState(
+        positions=graph.pos[:n],
+        velocities=graph.vel[:n],
+        shape_positions=graph.pos[n : n + s],
+        shape_velocities=graph.vel[n : n + s],
+        shape_quats=graph.quat[n : n + s] if s else torch.zeros(0, 4),
+    )
 
 
 @pytest.mark.parametrize("features", ["relative", "original"])
-def test_particle_outputs_are_permutation_equivariant(features, imported_data):
-    model = tiny_model("fluidshake", imported_data, features=features).eval()
-    samples = samples_for(model, imported_data, "fluidshake")
+def test_particle_outputs_are_permutation_equivariant(features, simulated_data):
+    model = tiny_model("fluidshake", simulated_data, features=features).eval()
+    samples = samples_for(model, simulated_data, "fluidshake")
     graph = samples[60]
     n = int((graph.node_type == NodeType.PARTICLE).sum())
     structure = samples.structure(0)
     permutation = torch.randperm(n, generator=torch.Generator().manual_seed(3))
     state = state_of(graph, n, 5)
-    permuted = FrameState(positions=state.positions[permutation], velocities=state.velocities[permutation],
-                          shape_positions=state.shape_positions, shape_velocities=state.shape_velocities,
-                          shape_quats=state.shape_quats)
+    permuted = FrameState(
+        positions=state.positions[permutation],
+        velocities=state.velocities[permutation],
+        shape_positions=state.shape_positions,
+        shape_velocities=state.shape_velocities,
+        shape_quats=state.shape_quats,
+    )
     builder = samples.builder
-    permuted_structure = builder.structure(graph.pos[:n][permutation].numpy(), structure.material[permutation].numpy(),
-                                           structure.instance[permutation].numpy(), structure.root_of[permutation].numpy(),
-                                           structure.half_extents.numpy())
+    permuted_structure = builder.structure(
+        graph.pos[:n][permutation].numpy(),
+        structure.material[permutation].numpy(),
+        structure.instance[permutation].numpy(),
+        structure.root_of[permutation].numpy(),
+        structure.half_extents.numpy(),
+    )
     with torch.no_grad():
         out = model(builder.graph(structure, state))
         out_permuted = model(builder.graph(permuted_structure, permuted))
@@ -125,11 +119,11 @@ def test_particle_outputs_are_permutation_equivariant(features, imported_data):
 
 
 @pytest.mark.parametrize("target", ["velocity", "acceleration"])
-def test_rigid_outputs_are_exact_rigid_motions(target, imported_data):
-    model = tiny_model("boxbath", imported_data, target=target).eval()
+def test_rigid_outputs_are_exact_rigid_motions(target, simulated_data):
+    model = tiny_model("boxbath", simulated_data, target=target).eval()
     with torch.no_grad():  # make the predicted rotation large
         model.rigid_head.predictor.linear_2.bias.copy_(torch.tensor([0.3, -0.2, 0.5, 0.0, 1.0, 2.0, -1.0]))
-    graph = samples_for(model, imported_data, "boxbath")[70]
+    graph = samples_for(model, simulated_data, "boxbath")[70]
     with torch.no_grad():
         moved, _ = next_positions(graph, model(graph), model.normalizer, 1 / 60, False)
     before, after = graph.pos[:64].double(), moved[:64].double()
@@ -144,9 +138,9 @@ def test_rigid_outputs_are_exact_rigid_motions(target, imported_data):
 
 
 @pytest.mark.parametrize("env", ["boxbath", "ricegrip"])
-def test_acceleration_targets_add_the_predicted_change_to_the_velocity(env, imported_data):
-    model = tiny_model(env, imported_data, target="acceleration").eval()
-    graph = samples_for(model, imported_data, env)[20]
+def test_acceleration_targets_add_the_predicted_change_to_the_velocity(env, simulated_data):
+    model = tiny_model(env, simulated_data, target="acceleration").eval()
+    graph = samples_for(model, simulated_data, env)[20]
     norm = model.normalizer
     with torch.no_grad():  # predictors that output 0: every particle's velocity changes by the mean change
         for head in (model.fluid_head, model.plastic_head, model.rigid_head and model.rigid_head.predictor):
@@ -168,9 +162,9 @@ def test_acceleration_targets_add_the_predicted_change_to_the_velocity(env, impo
 
 
 @pytest.mark.parametrize("env", ENVS)
-def test_a_batch_of_three_gives_the_three_outputs(env, imported_data):
-    model = tiny_model(env, imported_data).eval()
-    samples = samples_for(model, imported_data, env)
+def test_a_batch_of_three_gives_the_three_outputs(env, simulated_data):
+    model = tiny_model(env, simulated_data).eval()
+    samples = samples_for(model, simulated_data, env)
     graphs = [samples[i] for i in (2, len(samples) // 2, len(samples) - 3)]
     with torch.no_grad():
         alone = torch.cat([model(g) for g in graphs])
@@ -180,9 +174,9 @@ def test_a_batch_of_three_gives_the_three_outputs(env, imported_data):
 
 @pytest.mark.parametrize("env", ["boxbath", "ricegrip", "fluidshake"])
 @pytest.mark.parametrize("features", ["relative", "original"])
-def test_every_parameter_gets_a_gradient(env, features, imported_data):
-    model = tiny_model(env, imported_data, features=features)
-    samples = samples_for(model, imported_data, env)
+def test_every_parameter_gets_a_gradient(env, features, simulated_data):
+    model = tiny_model(env, simulated_data, features=features)
+    samples = samples_for(model, simulated_data, env)
     batch = Batch.from_data_list([samples[5], samples[len(samples) // 2]])
     target = velocity_targets(batch, model.normalizer, 1 / 60, model.scene.has_plastic)
     torch.nn.functional.mse_loss(model(batch), target).backward()
@@ -190,9 +184,9 @@ def test_every_parameter_gets_a_gradient(env, features, imported_data):
         assert parameter.grad is not None and parameter.grad.abs().sum() > 0, name
 
 
-def test_overfitting_one_frame_of_a_rollout_lowers_the_loss_100_fold(imported_data):
-    model = tiny_model("fluidfall", imported_data, effect=64, particle_hidden=64, relation_hidden=64)
-    samples = samples_for(model, imported_data, "fluidfall")
+def test_overfitting_one_frame_of_a_rollout_lowers_the_loss_100_fold(simulated_data):
+    model = tiny_model("fluidfall", simulated_data, effect=64, particle_hidden=64, relation_hidden=64)
+    samples = samples_for(model, simulated_data, "fluidfall")
     batch = Batch.from_data_list([samples[40]])
     target = velocity_targets(batch, model.normalizer, 1 / 60, False)
     optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
@@ -216,23 +210,23 @@ class Diverging(torch.nn.Module):
     def forward(self, graph):
         self.calls += 1
         particles = int((graph.node_type == NodeType.PARTICLE).sum())
-        return torch.full((particles, 3), 10.0).pow(2 ** self.calls)  # float32: inf from 1e64
+        return torch.full((particles, 3), 10.0).pow(2**self.calls)  # float32: inf from 1e64
 
 
-def test_a_diverging_rollout_ends_with_infinite_errors(imported_data):
-    model = tiny_model("fluidfall", imported_data)
-    with RolloutFile(imported_data / "fluidfall" / "valid.h5") as f:
+def test_a_diverging_rollout_ends_with_infinite_errors(simulated_data):
+    model = tiny_model("fluidfall", simulated_data)
+    with RolloutFile(simulated_data / "fluidfall" / "valid.h5") as f:
         rollout = f.rollout(0)
     diverging = Diverging(model)
     predicted = rollout_model(diverging, GraphBuilder(model.scene), rollout, model.scene.dt).positions
     last_finite = np.isfinite(predicted).all(axis=(1, 2)).nonzero()[0].max()
     assert 1 <= last_finite < 10 and diverging.calls == last_finite + 1
-    assert np.isinf(predicted[last_finite + 1:]).all()
+    assert np.isinf(predicted[last_finite + 1 :]).all()
     assert rollout_metrics(predicted, rollout.positions, rollout.material)["rollout_mse"] == float("inf")
 
 
-def test_isotropic_motion_scale_is_one_scale_for_all_axes(imported_data):
-    stats = load_or_compute_stats(RolloutSet([imported_data / "fluidshake" / "train.h5"]))
+def test_isotropic_motion_scale_is_one_scale_for_all_axes(simulated_data):
+    stats = load_or_compute_stats(RolloutSet([simulated_data / "fluidshake" / "train.h5"]))
     per_axis, isotropic = Normalizer(stats, 0.03), Normalizer(stats, 0.03, "isotropic")
     for name in ("velocity", "acceleration"):
         std, iso = getattr(per_axis, f"{name}_std"), getattr(isotropic, f"{name}_std")

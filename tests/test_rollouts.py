@@ -6,24 +6,8 @@ import numpy as np
 import pytest
 
 from dpi.errors import RolloutFileError
-from dpi.io.rollouts import Rollout, RolloutFile, RolloutSet, RolloutWriter, split_paths, write_rollouts
-from tests.conftest import ROOT
-
-
-def make_rollout(frames=5, particles=7, shapes=2, seed=0) -> Rollout:
-    rng = np.random.default_rng(seed)
-    rollout = Rollout(
-        positions=rng.random((frames, particles, 3), dtype=np.float32),
-        material=np.array([1] * 3 + [0] * (particles - 3), np.int8),
-        instance=np.array([0] * 3 + [1] * (particles - 3), np.int32),
-        clusters=np.array([0, 1, 1] + [-1] * (particles - 3), np.int32),
-        attrs={"seed": seed, "viscosity": 0.5},
-    )
-    if shapes:
-        rollout.shape_positions = rng.random((frames, shapes, 3), dtype=np.float32)
-        rollout.shape_quats = np.tile(np.array([0, 0, 0, 1], np.float32), (frames, shapes, 1))
-        rollout.shape_half_extents = np.full((shapes, 3), 0.1, np.float32)
-    return rollout
+from dpi.io.rollouts import RolloutFile, RolloutSet, RolloutWriter, split_paths, write_rollouts
+from tests.helpers import ROOT, make_rollout
 
 
 def write(path, rollouts):
@@ -31,8 +15,9 @@ def write(path, rollouts):
 
 
 def run_validate(path):
-    return subprocess.run([sys.executable, "-m", "dpi.io.validate", str(path)], cwd=ROOT, capture_output=True,
-                          text=True)
+    return subprocess.run(
+        [sys.executable, "-m", "dpi.io.validate", str(path)], cwd=ROOT, capture_output=True, text=True
+    )
 
 
 def test_round_trip_keeps_every_field(tmp_path):
@@ -40,7 +25,13 @@ def test_round_trip_keeps_every_field(tmp_path):
     originals = [make_rollout(seed=s) for s in range(3)]
     write(path, originals)
     with RolloutFile(path) as f:
-        assert (f.env, len(f), f.dt, f.attrs["generator"], f.attrs["config"]) == ("boxbath", 3, 1 / 60, "test", "a: 1\n")
+        assert (f.env, len(f), f.dt, f.attrs["generator"], f.attrs["config"]) == (
+            "boxbath",
+            3,
+            1 / 60,
+            "test",
+            "a: 1\n",
+        )
         for original, read in zip(originals, f):
             for name, value in original.arrays().items():
                 np.testing.assert_array_equal(getattr(read, name), value)
@@ -63,19 +54,37 @@ def corrupt(path, edit):
         edit(f["rollouts"])
 
 
-@pytest.mark.parametrize("edit, message", [
-    (lambda g: g["00001"].__delitem__("instance"), "rollout 00001: instance: missing dataset"),
-    (lambda g: g["00001"].__delitem__("shape_quats"), "rollout 00001: shape_quats: missing dataset"),
-    (lambda g: (g["00000"].__delitem__("positions"), g["00000"].create_dataset("positions", data=np.zeros((5, 7, 2), np.float32))),
-     "rollout 00000: positions: expected shape (T=5, N=7, 3) float32, got (5, 7, 2) float32"),
-    (lambda g: (g["00002"].__delitem__("material"), g["00002"].create_dataset("material", data=np.zeros(7, np.int64))),
-     "rollout 00002: material: expected shape (N=7,) int8, got (7,) int64"),
-    (lambda g: g["00001"]["positions"].__setitem__((3, 4, 1), np.nan),
-     "rollout 00001: positions: non-finite value nan at index (3, 4, 1)"),
-    (lambda g: g["00001"]["shape_positions"].__setitem__((0, 0, 0), np.inf), "rollout 00001: shape_positions: non-finite"),
-    (lambda g: g["00000"]["material"].__setitem__(0, 7), "rollout 00000: material: expected codes"),
-    (lambda g: g.move("00001", "00004"), "rollout 00001: missing (rollout ids must be 0..R-1"),
-])
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda g: g["00001"].__delitem__("instance"), "rollout 00001: instance: missing dataset"),
+        (lambda g: g["00001"].__delitem__("shape_quats"), "rollout 00001: shape_quats: missing dataset"),
+        (
+            lambda g: (
+                g["00000"].__delitem__("positions"),
+                g["00000"].create_dataset("positions", data=np.zeros((5, 7, 2), np.float32)),
+            ),
+            "rollout 00000: positions: expected shape (T=5, N=7, 3) float32, got (5, 7, 2) float32",
+        ),
+        (
+            lambda g: (
+                g["00002"].__delitem__("material"),
+                g["00002"].create_dataset("material", data=np.zeros(7, np.int64)),
+            ),
+            "rollout 00002: material: expected shape (N=7,) int8, got (7,) int64",
+        ),
+        (
+            lambda g: g["00001"]["positions"].__setitem__((3, 4, 1), np.nan),
+            "rollout 00001: positions: non-finite value nan at index (3, 4, 1)",
+        ),
+        (
+            lambda g: g["00001"]["shape_positions"].__setitem__((0, 0, 0), np.inf),
+            "rollout 00001: shape_positions: non-finite",
+        ),
+        (lambda g: g["00000"]["material"].__setitem__(0, 7), "rollout 00000: material: expected codes"),
+        (lambda g: g.move("00001", "00004"), "rollout 00001: missing (rollout ids must be 0..R-1"),
+    ],
+)
 def test_bad_files_fail_with_one_line_naming_file_rollout_and_field(tmp_path, edit, message):
     path = tmp_path / "train.h5"
     write(path, [make_rollout(seed=s) for s in range(3)])

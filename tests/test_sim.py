@@ -3,14 +3,14 @@ import pytest
 from scipy.spatial import ConvexHull, cKDTree
 
 from dpi.errors import ConfigError
-from dpi.sim import kernels, reference
-from dpi.sim.scenes.common import solver_params
-from dpi.sim.scenes import SCENES
-from dpi.sim.solver import Boxes, ShapeGroups, Solver, SolverParams
-from dpi.io.import_dpinet import import_rollout, rollout_dirs
+from dpi.io.flex import import_rollout, rollout_dirs
 from dpi.scene import Scene
+from dpi.sim import kernels, reference
 from dpi.sim.replay import replay
-from tests.conftest import compose_config, needs_reference, reference_dir
+from dpi.sim.scenes import SCENES, shape_extents_of
+from dpi.sim.scenes.common import solver_params
+from dpi.sim.solver import Boxes, ShapeGroups, Solver, SolverParams
+from tests.helpers import compose_config, needs_reference, reference_dir
 
 
 def mixed_scene(backend):
@@ -28,8 +28,15 @@ def mixed_scene(backend):
     groups.add(np.arange(27), x, 1.0, rigid=True)
     groups.add(np.arange(243, 275), x, 0.5, rigid=False, threshold=1e-4, creep=0.2)
     groups.add(np.arange(260, 307), x, 0.5, rigid=False, threshold=1e-4, creep=0.2)
-    solver = Solver(SolverParams(spacing=s, cohesion=0.1, solid_mass=0.5), is_fluid, body, groups, lower=(0, 0, 0),
-                    upper=(0.6, np.nan, 0.4), backend=backend)
+    solver = Solver(
+        SolverParams(spacing=s, cohesion=0.1, solid_mass=0.5),
+        is_fluid,
+        body,
+        groups,
+        lower=(0, 0, 0),
+        upper=(0.6, np.nan, 0.4),
+        backend=backend,
+    )
     return solver, x
 
 
@@ -42,12 +49,14 @@ def test_cell_grid_pairs_equal_the_kdtree_pairs():
         want = reference.neighbors(points, 0.04)
         np.testing.assert_array_equal(got[0], want[0])
         for i in range(len(points)):
-            assert sorted(got[1][got[0][i]:got[0][i + 1]]) == list(want[1][want[0][i]:want[0][i + 1]])
+            assert sorted(got[1][got[0][i] : got[0][i + 1]]) == list(want[1][want[0][i] : want[0][i + 1]])
 
 
 def test_numba_and_numpy_steps_agree_over_ten_substeps():
-    boxes = [Boxes(np.array([[0.45, 0.1, 0.2]]), np.array([[0, np.sin(a), 0, np.cos(a)]]), np.array([[0.05, 0.1, 0.1]]))
-             for a in np.linspace(0.1, 0.2, 6)]
+    boxes = [
+        Boxes(np.array([[0.45, 0.1, 0.2]]), np.array([[0, np.sin(a), 0, np.cos(a)]]), np.array([[0.05, 0.1, 0.1]]))
+        for a in np.linspace(0.1, 0.2, 6)
+    ]
     for b in boxes:
         b.centres = b.centres - [0.02 * len(boxes), 0, 0]
     out = {}
@@ -148,8 +157,9 @@ def submerged_cube_height(solid_mass: float, frames: int = 90) -> tuple[float, f
     is_fluid = np.r_[np.zeros(len(cube), bool), np.ones(len(fluid), bool)]
     groups = ShapeGroups()
     groups.add(np.arange(len(cube)), x, 1.0, rigid=True)
-    params = SolverParams(spacing=s, fluid_spacing=0.045, corr_k=0.03, collision_margin=0.01, friction=0.0,
-                          solid_mass=solid_mass)
+    params = SolverParams(
+        spacing=s, fluid_spacing=0.045, corr_k=0.03, collision_margin=0.01, friction=0.0, solid_mass=solid_mass
+    )
     solver = Solver(params, is_fluid, is_fluid.astype(int), groups, lower=(0, 0, 0), upper=(0.4, np.nan, 0.4))
     start, v = x[: len(cube), 1].mean(), np.zeros_like(x)
     for _ in range(frames):
@@ -182,7 +192,7 @@ def test_the_grip_leaves_a_dent(rollouts):
     cfg, rollout = rollouts["ricegrip"]
     angle, offset = rollout.attrs["grip_angle"], rollout.attrs["grip_offset"]
     across = np.array([np.sin(angle), 0.0, -np.cos(angle)])  # the fingers close along this direction
-    along = np.array([np.cos(angle), 0.0, np.sin(angle)])    # ... through the grip point offset * along
+    along = np.array([np.cos(angle), 0.0, np.sin(angle)])  # ... through the grip point offset * along
 
     def width(frame):
         """The object's extent between the fingers, within a finger's half width of their line."""
@@ -219,7 +229,7 @@ def test_a_replay_runs_the_recorded_scenario(env):
     cfg = compose_config("train", [f"env={env}"])
     scene = Scene.from_config(cfg.env)
     source = reference_dir() / f"data_{cfg.env.original_layout.name}" / "valid"
-    recorded = import_rollout(cfg.env, scene, rollout_dirs(source)[0])
+    recorded = import_rollout(cfg.env, scene, rollout_dirs(source)[0], shape_extents_of(env))
     ours = replay(cfg.env, recorded)
     assert ours.positions.shape == recorded.positions.shape
     np.testing.assert_allclose(ours.positions[0], recorded.positions[0], atol=1e-6)

@@ -6,7 +6,7 @@ import pytest
 
 from dpi.io.rollouts import RolloutSet, write_rollouts
 from dpi.io.stats import Moments, load_or_compute_stats, stats_path
-from tests.test_rollouts import make_rollout
+from tests.helpers import make_rollout
 
 
 def test_moments_combine_like_one_pass():

@@ -3,12 +3,12 @@ from torch_geometric.data import Batch
 
 from dpi.graph.data import NodeType, RelationType
 from tasks.dynamics import add_input_noise, pushed_forward
-from tests.test_model import samples_for, tiny_model
+from tests.helpers import samples_for, tiny_model
 
 
-def test_input_noise_moves_the_inputs_and_keeps_the_targets(imported_data):
-    model = tiny_model("boxbath", imported_data)
-    clean = Batch.from_data_list([samples_for(model, imported_data, "boxbath")[5]])
+def test_input_noise_moves_the_inputs_and_keeps_the_targets(simulated_data):
+    model = tiny_model("boxbath", simulated_data)
+    clean = Batch.from_data_list([samples_for(model, simulated_data, "boxbath")[5]])
     torch.manual_seed(0)
     noisy = add_input_noise(clean.clone(), 0.05, 1 / 60)
     particles = clean.node_type == NodeType.PARTICLE
@@ -39,9 +39,9 @@ class StandStill(torch.nn.Module):
         return torch.cat([self.normalizer.normalize("rest_velocity", torch.zeros(particles, 3)), still], 1)
 
 
-def test_pushforward_trains_on_the_models_own_prediction(imported_data):
-    model = tiny_model("ricegrip", imported_data)
-    dataset = samples_for(model, imported_data, "ricegrip")
+def test_pushforward_trains_on_the_models_own_prediction(simulated_data):
+    model = tiny_model("ricegrip", simulated_data)
+    dataset = samples_for(model, simulated_data, "ricegrip")
     h = dataset.history
     frames = [h + 10, h + 1, h + 2, h + 10]  # the second can take one step of its own, the others two
     batch = Batch.from_data_list([dataset[dataset.index.index((0, t))] for t in frames])

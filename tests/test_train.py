@@ -1,4 +1,5 @@
 import json
+import math
 import subprocess
 import sys
 
@@ -7,12 +8,26 @@ import pytest
 from dpi.errors import ConfigError
 from dpi.io.rollouts import RolloutFile
 from dpi.train import train
-from tests.conftest import ENVS, ROOT, compose_config
+from tests.helpers import ENVS, ROOT, compose_config, needs_reference, reference_dir
 
 TINY = ["model.particle_hidden=16", "model.relation_hidden=16", "model.effect=16"]
-FAST = ["debug=fast", "trainer.limit_train_batches=2", "trainer.limit_val_batches=1",
-        "task.rollouts_per_validation=0", "eval_rollouts=1"]
-LEARNED = [(model, env) for model in ("dpi", "dpi_nohier", "dpi_unified", "hrn") for env in ENVS] + [("in", "fluidfall")]
+FAST = [
+    "debug=fast",
+    "trainer.limit_train_batches=2",
+    "trainer.limit_val_batches=1",
+    "task.rollouts_per_validation=0",
+    "eval_rollouts=1",
+    "flex_eval=false",
+]
+LEARNED = [(model, env) for model in ("dpi", "dpi_nohier", "dpi_unified", "hrn") for env in ENVS] + [
+    ("in", "fluidfall")
+]
+
+
+def run_cli(*args: str) -> dict:
+    """Run `python -m <args>` in the repository; the JSON object it prints last."""
+    out = subprocess.run([sys.executable, "-m", *args], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
 
 
 def run_train(tmp_path, data, model, env, *extra):
@@ -23,8 +38,8 @@ def run_train(tmp_path, data, model, env, *extra):
 
 
 @pytest.mark.parametrize("model, env", LEARNED)
-def test_every_model_trains_a_few_steps(model, env, imported_data, tmp_path):
-    result = run_train(tmp_path, imported_data, model, env)
+def test_every_model_trains_a_few_steps(model, env, simulated_data, tmp_path):
+    result = run_train(tmp_path, simulated_data, model, env)
     assert result["train_steps"] == 2 and result["model"] == model and result["rollouts"] == 1
     assert result["rollout_mse"] > 0 and result["model_ms_per_step"] > 0
     run = tmp_path / "run"
@@ -33,43 +48,68 @@ def test_every_model_trains_a_few_steps(model, env, imported_data, tmp_path):
 
 
 @pytest.mark.parametrize("env", ["fluidshake", "ricegrip"])
-def test_pushforward_and_isotropic_motion_train_a_few_steps(env, imported_data, tmp_path):
-    result = run_train(tmp_path, imported_data, "dpi", env, "task.pushforward=2", "model.motion_scale=isotropic",
-                       "datamodule.batch_size=4", "trainer.limit_train_batches=4")
+def test_pushforward_and_isotropic_motion_train_a_few_steps(env, simulated_data, tmp_path):
+    result = run_train(
+        tmp_path,
+        simulated_data,
+        "dpi",
+        env,
+        "task.pushforward=2",
+        "model.motion_scale=isotropic",
+        "datamodule.batch_size=4",
+        "trainer.limit_train_batches=4",
+    )
     assert result["train_steps"] == 4 and result["rollout_mse"] > 0
 
 
 @pytest.mark.parametrize("env", ENVS)
-def test_constant_velocity_needs_no_training(env, imported_data, tmp_path):
-    result = run_train(tmp_path, imported_data, "constant_velocity", env)
+def test_constant_velocity_needs_no_training(env, simulated_data, tmp_path):
+    result = run_train(tmp_path, simulated_data, "constant_velocity", env)
     assert result["train_steps"] == 0 and result["parameters"] == 0 and result["rollout_mse"] > 0
 
 
-def test_the_complete_graph_refuses_large_scenes(imported_data, tmp_path):
+def test_the_complete_graph_refuses_large_scenes(simulated_data, tmp_path):
     with pytest.raises(ConfigError, match="model.max_particles: .* has 1024 particles"):
-        run_train(tmp_path, imported_data, "in", "boxbath")
+        run_train(tmp_path, simulated_data, "in", "boxbath")
 
 
-def test_train_then_evaluate_through_the_cli(imported_data, tmp_path):
-    common = [f"paths.root_dir={tmp_path}", f"paths.data_dir={imported_data}"]
-    out = subprocess.run([sys.executable, "-m", "dpi.train", "env=ricegrip", *FAST, *TINY, *common],
-                         cwd=ROOT, capture_output=True, text=True, check=True).stdout
-    trained = json.loads(out.strip().splitlines()[-1])
+def test_train_then_evaluate_through_the_cli(simulated_data, tmp_path):
+    common = [f"paths.root_dir={tmp_path}", f"paths.data_dir={simulated_data}"]
+    trained = run_cli("dpi.train", "env=ricegrip", *FAST, *TINY, *common)
     assert trained["env"] == "ricegrip" and trained["checkpoint"].endswith("best.ckpt")
-    out = subprocess.run([sys.executable, "-m", "dpi.evaluate", "env=ricegrip", f"ckpt={trained['checkpoint']}",
-                          "max_rollouts=1", *common], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "dpi.evaluate",
+            f"ckpt={trained['checkpoint']}",  # env from the ckpt
+            "max_rollouts=1",
+            *common,
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     evaluated = json.loads(out.strip().splitlines()[-1])
     assert evaluated["rollout_mse"] == pytest.approx(trained["rollout_mse"], rel=1e-5)
-    bad = subprocess.run([sys.executable, "-m", "dpi.evaluate", "env=boxbath", f"ckpt={trained['checkpoint']}",
-                          *common], cwd=ROOT, capture_output=True, text=True)
+    assert evaluated["env"] == "ricegrip" and evaluated["device"] == "cpu"
+    bad = subprocess.run(
+        [sys.executable, "-m", "dpi.evaluate", "env=boxbath", f"ckpt={trained['checkpoint']}", *common],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert bad.returncode == 2
-    assert bad.stderr.strip().splitlines()[-1] == "error: env=boxbath: the checkpoint was trained on ricegrip"
+    assert bad.stderr.strip().splitlines()[-1] == (
+        "error: env=boxbath: the checkpoint was trained on ricegrip "
+        "(leave env out: a project checkpoint carries its env)"
+    )
 
 
 @pytest.mark.parametrize("bootstrap, rollouts", [("simulate", 3), ("reference", 3)])
 def test_train_makes_data_when_there_is_none(bootstrap, rollouts, tmp_path):
     if bootstrap == "reference":
-        from tests.conftest import reference_dir
         if not reference_dir().is_dir():
             pytest.skip("reference FleX data not found")
         extra = [f"reference_dir={reference_dir()}"]
@@ -81,3 +121,19 @@ def test_train_makes_data_when_there_is_none(bootstrap, rollouts, tmp_path):
     valid = RolloutFile(tmp_path / "data" / "fluidfall" / "valid.h5")
     assert len(train) + len(valid) == rollouts and len(valid) == 1
     assert ("dpi.generate" in train.attrs["generator"]) == (bootstrap == "simulate")
+
+
+@needs_reference
+def test_training_ends_with_the_flex_rollouts_and_evaluate_reads_them_with_the_checkpoints_statistics(
+    simulated_data, tmp_path
+):
+    result = run_train(
+        tmp_path, simulated_data, "dpi", "fluidfall", "flex_eval=true", f"reference_dir={reference_dir()}"
+    )
+    assert result["flex/rollouts"] == 3 and len(result["flex/rollout_mse_per_rollout"]) == 3
+    assert math.isfinite(result["flex/rollout_mse"]) and result["flex/rollout_mse"] > 0
+    common = [f"paths.root_dir={tmp_path}", f"reference_dir={reference_dir()}"]
+    evaluated = run_cli("dpi.evaluate", f"ckpt={result['checkpoint']}", "flex=true", "max_rollouts=1", *common)
+    # the same model on FleX rollout 0, normalised by its own training statistics (not FleX's stat.h5)
+    assert evaluated["rollout_mse"] == pytest.approx(result["flex/rollout_mse_per_rollout"][0], rel=1e-5)
+    assert evaluated["data"].endswith("data_FluidFall")

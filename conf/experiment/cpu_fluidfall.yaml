@@ -1,23 +1,5 @@
 # @package _global_
-# FluidFall on a CPU: a 64-wide DPI-Net, 15 minutes of training on one thread.
+# FluidFall on a CPU (base/cpu.yaml): 15 minutes on one thread.
 defaults:
+  - base/cpu
   - override /env: fluidfall
-
-model:
-  particle_hidden: 64
-  relation_hidden: 64
-  effect: 64
-datamodule:
-  batch_size: 4
-task:
-  lr: 1.0e-3
-  lr_patience: 3
-  rollouts_per_validation: 1
-trainer:
-  max_epochs: 1000
-  max_time: "00:00:15:00"
-  limit_val_batches: 25
-  val_check_interval: 0.25   # four validations (with a valid rollout) per epoch
-callbacks:
-  model_checkpoint:
-    monitor: valid/rollout_mse

@@ -1,5 +1,5 @@
 run:
-  dir: ${paths.outputs_dir}/${hydra.job.name}/${env.name}/${now:%Y-%m-%d_%H-%M-%S}
+  dir: ${paths.outputs_dir}/${hydra.job.name}/${oc.select:env.name,any}/${now:%Y-%m-%d_%H-%M-%S}  # evaluate: env from the checkpoint
 sweep:
   dir: ${paths.outputs_dir}/multirun/${hydra.job.name}/${now:%Y-%m-%d_%H-%M-%S}
   subdir: ${hydra.job.num}

@@ -1,4 +1,5 @@
 """Interaction graphs: radius relations, shape contacts, hierarchy of roots, batched as PyG data."""
+
 from dpi.graph.builder import GraphBuilder, RolloutStructure
 from dpi.graph.data import NodeType, ParticleGraph, RelationType
 

@@ -1,4 +1,5 @@
 """Per-sample graph construction from the scene description and the current state."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -11,21 +12,23 @@ from dpi.graph.data import FIRST_SHAPE_KIND, ROOT_KIND, NodeType, ParticleGraph,
 from dpi.graph.hierarchy import object_roots
 from dpi.graph.neighbors import radius_pairs
 from dpi.graph.shapes import contact_pairs
-from dpi.scene import Material, Scene
+from dpi.materials import Material
+from dpi.scene import Scene
+from dpi.state import FrameState
 
 
 @dataclass
 class RolloutStructure:
     """What stays fixed over a rollout. Shapes: N particles, S shapes, R roots."""
 
-    material: torch.Tensor         # (N,) long
-    instance: torch.Tensor         # (N,) long, object of each particle
-    root_of: torch.Tensor          # (N,) long, global root id or -1
-    root_object: torch.Tensor      # (R,) long
-    half_extents: torch.Tensor     # (S, 3)
-    root_index: torch.Tensor       # (2, E_root) relations among leaves and roots, node numbering
-    root_type: torch.Tensor        # (E_root,) long
-    rigid_object: torch.Tensor     # (objects,) bool
+    material: torch.Tensor  # (N,) long
+    instance: torch.Tensor  # (N,) long, object of each particle
+    root_of: torch.Tensor  # (N,) long, global root id or -1
+    root_object: torch.Tensor  # (R,) long
+    half_extents: torch.Tensor  # (S, 3)
+    root_index: torch.Tensor  # (2, E_root) relations among leaves and roots, node numbering
+    root_type: torch.Tensor  # (E_root,) long
+    rigid_object: torch.Tensor  # (objects,) bool
     within_object: torch.Tensor | None = None  # (2, E_static): fixed within-object pairs (relations="static")
 
     @property
@@ -45,19 +48,6 @@ class RolloutStructure:
         return self.num_particles + self.num_shapes + self.num_roots
 
 
-@dataclass
-class FrameState:
-    """The state a graph is built from. Shapes: N particles, S shapes, H history."""
-
-    positions: torch.Tensor                  # (N, 3)
-    velocities: torch.Tensor                 # (N, H + 1, 3), oldest first
-    shape_positions: torch.Tensor            # (S, 3)
-    shape_velocities: torch.Tensor           # (S, H + 1, 3), motion over steps t-H .. t (see step_velocities)
-    shape_quats: torch.Tensor                # (S, 4)
-    rest_positions: torch.Tensor | None = None   # (N, 3), plastic scenes
-    rest_velocities: torch.Tensor | None = None  # (N, H + 1, 3)
-
-
 RELATIONS = ("radius", "complete", "static")
 
 
@@ -72,8 +62,14 @@ class GraphBuilder:
     `static` (HRN-style: pairs within an object fixed from the first frame, radius pairs between objects).
     """
 
-    def __init__(self, scene: Scene, neighbor_backend: str = "kdtree", seed: int = 0, relations: str = "radius",
-                 max_particles: int | None = None):
+    def __init__(
+        self,
+        scene: Scene,
+        neighbor_backend: str = "kdtree",
+        seed: int = 0,
+        relations: str = "radius",
+        max_particles: int | None = None,
+    ):
         if relations not in RELATIONS:
             raise ConfigError(f"model.relations: expected one of {', '.join(RELATIONS)}, got {relations!r}")
         self.scene = scene
@@ -82,8 +78,15 @@ class GraphBuilder:
         self.relations_mode = relations
         self.max_particles = max_particles
 
-    def structure(self, positions0: np.ndarray, material: np.ndarray, instance: np.ndarray, clusters: np.ndarray,
-                  half_extents: np.ndarray | None, where: str = "rollout") -> RolloutStructure:
+    def structure(
+        self,
+        positions0: np.ndarray,
+        material: np.ndarray,
+        instance: np.ndarray,
+        clusters: np.ndarray,
+        half_extents: np.ndarray | None,
+        where: str = "rollout",
+    ) -> RolloutStructure:
         """Shapes: positions0 (N, 3), material/instance/clusters (N,), half_extents (S, 3) or None."""
         objects = self.scene.objects
         self._check_objects(material, instance, half_extents, where)
@@ -107,8 +110,9 @@ class GraphBuilder:
             root_type=torch.zeros(0, dtype=torch.long),
             rigid_object=torch.tensor([o.material == Material.RIGID for o in objects]),
         )
-        structure.root_index, structure.root_type = _root_relations(structure.root_of, structure.root_object,
-                                                                   len(material) + num_shapes)
+        structure.root_index, structure.root_type = _root_relations(
+            structure.root_of, structure.root_object, len(material) + num_shapes
+        )
         if self.relations_mode == "static":
             pairs = radius_pairs(positions0, self.scene.neighbor_radius, self.neighbor_backend)
             structure.within_object = pairs[:, structure.instance[pairs[0]] == structure.instance[pairs[1]]]
@@ -117,21 +121,32 @@ class GraphBuilder:
     def _check_objects(self, material, instance, half_extents, where: str) -> None:
         objects = self.scene.objects
         if self.max_particles is not None and len(material) > self.max_particles:
-            raise ConfigError(f"model.max_particles: {where} has {len(material)} particles; the complete graph "
-                              f"({len(material)}^2 relations) is limited to {self.max_particles}")
+            raise ConfigError(
+                f"model.max_particles: {where} has {len(material)} particles; the complete graph "
+                f"({len(material)}^2 relations) is limited to {self.max_particles}"
+            )
         if instance.size and instance.max() >= len(objects):
             raise UserError(f"{where}: instance: object id {instance.max()} but env.objects lists {len(objects)}")
         for index, obj in enumerate(objects):
             codes = np.unique(material[instance == index])
             if codes.size and (codes.size > 1 or codes[0] != obj.material):
-                raise UserError(f"{where}: material: object {index} ({obj.name}) has codes {codes.tolist()}, "
-                                f"env.objects says {obj.material.name.lower()} ({int(obj.material)})")
+                raise UserError(
+                    f"{where}: material: object {index} ({obj.name}) has codes {codes.tolist()}, "
+                    f"env.objects says {obj.material.name.lower()} ({int(obj.material)})"
+                )
         num_shapes = 0 if half_extents is None else len(half_extents)
         if num_shapes != self.scene.num_shapes:
-            raise UserError(f"{where}: shape_half_extents: {num_shapes} shapes, env.shapes lists {self.scene.num_shapes}")
+            raise UserError(
+                f"{where}: shape_half_extents: {num_shapes} shapes, env.shapes lists {self.scene.num_shapes}"
+            )
 
-    def relations(self, structure: RolloutStructure, positions: torch.Tensor, shape_positions: torch.Tensor,
-                  shape_quats: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def relations(
+        self,
+        structure: RolloutStructure,
+        positions: torch.Tensor,
+        shape_positions: torch.Tensor,
+        shape_quats: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """All relations of a sample, sorted by type. Shapes: -> edge_index (2, E), relation_type (E,)."""
         leaf = self._particle_pairs(structure, positions)
         sender_obj, receiver_obj = structure.instance[leaf[0]], structure.instance[leaf[1]]
@@ -141,11 +156,13 @@ class GraphBuilder:
         particle, shape = contact_pairs(positions, shape_positions, shape_quats, structure.half_extents, radius)
         contact = torch.stack([shape + structure.num_particles, particle])
         edge_index = torch.cat([leaf, contact, structure.root_index], dim=1)
-        relation_type = torch.cat([
-            torch.full((leaf.shape[1],), RelationType.PARTICLE_PARTICLE, dtype=torch.long),
-            torch.full((contact.shape[1],), RelationType.SHAPE_PARTICLE, dtype=torch.long),
-            structure.root_type,
-        ])
+        relation_type = torch.cat(
+            [
+                torch.full((leaf.shape[1],), RelationType.PARTICLE_PARTICLE, dtype=torch.long),
+                torch.full((contact.shape[1],), RelationType.SHAPE_PARTICLE, dtype=torch.long),
+                structure.root_type,
+            ]
+        )
         return edge_index, relation_type
 
     def _particle_pairs(self, structure: RolloutStructure, positions: torch.Tensor) -> torch.Tensor:
@@ -159,23 +176,29 @@ class GraphBuilder:
             pairs = torch.cat([structure.within_object, pairs[:, between]], dim=1)
         return pairs
 
-    def graph(self, structure: RolloutStructure, state: FrameState, target: FrameState | None = None,
-              **graph_attrs) -> ParticleGraph:
+    def graph(
+        self, structure: RolloutStructure, state: FrameState, target: FrameState | None = None, **graph_attrs
+    ) -> ParticleGraph:
         """A sample at time t from its state (and the state at t + 1 as targets)."""
-        edge_index, relation_type = self.relations(structure, state.positions, state.shape_positions,
-                                                   state.shape_quats)
+        edge_index, relation_type = self.relations(structure, state.positions, state.shape_positions, state.shape_quats)
         n, s, r = structure.num_particles, structure.num_shapes, structure.num_roots
         num_objects = len(self.scene.objects)
         data = ParticleGraph(
             edge_index=edge_index,
             relation_type=relation_type,
-            node_type=torch.cat([torch.full((n,), NodeType.PARTICLE), torch.full((s,), NodeType.SHAPE),
-                                 torch.full((r,), NodeType.ROOT)]).long(),
-            kind=torch.cat([structure.material, FIRST_SHAPE_KIND + torch.arange(s),
-                            torch.full((r,), ROOT_KIND)]).long(),
-            material=torch.cat([structure.material, torch.full((s,), -1),
-                                structure.material.new_tensor([int(self.scene.objects[o].material)
-                                                               for o in structure.root_object])]).long(),
+            node_type=torch.cat(
+                [torch.full((n,), NodeType.PARTICLE), torch.full((s,), NodeType.SHAPE), torch.full((r,), NodeType.ROOT)]
+            ).long(),
+            kind=torch.cat(
+                [structure.material, FIRST_SHAPE_KIND + torch.arange(s), torch.full((r,), ROOT_KIND)]
+            ).long(),
+            material=torch.cat(
+                [
+                    structure.material,
+                    torch.full((s,), -1),
+                    structure.material.new_tensor([int(self.scene.objects[o].material) for o in structure.root_object]),
+                ]
+            ).long(),
             object_index=torch.cat([structure.instance, num_objects + torch.arange(s), structure.root_object]).long(),
             num_objects=num_objects + s,
             num_nodes=structure.num_nodes,
@@ -215,7 +238,7 @@ class GraphBuilder:
     @staticmethod
     def _shape_rows(structure: RolloutStructure, shape_values: torch.Tensor) -> torch.Tensor:
         rows = torch.zeros(structure.num_nodes, shape_values.shape[-1])
-        rows[structure.num_particles:structure.num_particles + structure.num_shapes] = shape_values.float()
+        rows[structure.num_particles : structure.num_particles + structure.num_shapes] = shape_values.float()
         return rows
 
 
@@ -231,8 +254,9 @@ def root_means(values: torch.Tensor, root_of: torch.Tensor, num_roots: int) -> t
     return out / counts.view(-1, *([1] * (values.dim() - 1)))
 
 
-def _root_relations(root_of: torch.Tensor, root_object: torch.Tensor, first_root: int
-                    ) -> tuple[torch.Tensor, torch.Tensor]:
+def _root_relations(
+    root_of: torch.Tensor, root_object: torch.Tensor, first_root: int
+) -> tuple[torch.Tensor, torch.Tensor]:
     """LeafToRoot, RootToRoot (all pairs of one object's roots, self included) and RootToLeaf.
 
     Shapes: -> (2, E) in node numbering (roots start at `first_root`), (E,) relation types.

@@ -1,4 +1,5 @@
 """The interaction graph of one sample, as torch_geometric data that batches correctly."""
+
 from __future__ import annotations
 
 from enum import IntEnum

@@ -3,6 +3,7 @@
 Three backends that return the same pairs: torch-cluster, a scipy KD-tree (fastest on the CPU) and a
 brute-force reference for tests. "Closer than" is strict (d < r), as in torch-cluster.
 """
+
 from __future__ import annotations
 
 import numpy as np

@@ -1,10 +1,11 @@
 """Atomic writes: a file appears under its final name complete, or not at all."""
+
 from __future__ import annotations
 
 import contextlib
 import os
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 
 def temporary_name(path: Path) -> Path:

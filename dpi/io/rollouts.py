@@ -1,25 +1,28 @@
 """Rollout files, format version 1: one HDF5 file per split, one group per rollout.
 
-Layout (DESIGN.md): root attributes `format_version`, `env`, `dt`, `generator`, `config`; groups
+Layout (docs/format.md): root attributes `format_version`, `env`, `dt`, `generator`, `config`; groups
 `rollouts/<i>` (i zero-padded to 5 digits, 0..R-1) with `positions` (T, N, 3) f32, optional
 `rest_positions` (T, N, 3) f32 and `velocities` (T, N, 3) f32, `material` (N,) i8, `instance` (N,) i32,
 `clusters` (N,) i32, and for scenes with kinematic boxes `shape_positions` (T, S, 3) f32,
 `shape_quats` (T, S, 4) f32 (x, y, z, w), `shape_half_extents` (S, 3) f32; attributes `seed` and the
 scene's sampled parameters.
 """
+
 from __future__ import annotations
 
 import os
 import re
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any
 
 import h5py
 import numpy as np
 
 from dpi.errors import RolloutFileError
 from dpi.io.atomic import atomic_path
+from dpi.materials import Material
 
 FORMAT_VERSION = 1
 ROLLOUT_GROUP = "rollouts"
@@ -38,7 +41,7 @@ FIELDS: dict[str, tuple[np.dtype, tuple[str | int, ...]]] = {
 }
 REQUIRED = ("positions", "material", "instance", "clusters")
 SHAPE_FIELDS = ("shape_positions", "shape_quats", "shape_half_extents")
-MATERIAL_CODES = (0, 1, 2)
+MATERIAL_CODES = tuple(int(m) for m in Material)
 
 
 @dataclass
@@ -70,6 +73,13 @@ class Rollout:
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {name: getattr(self, name) for name in FIELDS if getattr(self, name) is not None}
+
+    def frames(self, name: str, start: int, stop: int) -> np.ndarray:
+        """Frames start..stop-1 of a per-frame field. Shapes: -> (stop - start, ...)."""
+        return getattr(self, name)[start:stop]
+
+    def has(self, name: str) -> bool:
+        return getattr(self, name, None) is not None
 
     def particle_velocities(self, dt: float) -> np.ndarray:
         """(T, N, 3): stored velocities, else (p_t - p_{t-1}) / dt with v_0 = 0."""
@@ -107,10 +117,13 @@ def check_rollout(arrays: dict[str, np.ndarray], where: str) -> None:
     if present and len(present) != len(SHAPE_FIELDS):
         missing = sorted(set(SHAPE_FIELDS) - set(present))
         raise RolloutFileError(f"{where}: {missing[0]}: missing dataset (the other shape fields are present)")
-    sizes = {"T": arrays["positions"].shape[0] if arrays["positions"].ndim == 3 else None,
-             "N": arrays["positions"].shape[1] if arrays["positions"].ndim == 3 else None,
-             "S": arrays["shape_half_extents"].shape[0] if "shape_half_extents" in arrays
-             and arrays["shape_half_extents"].ndim == 2 else None}
+    sizes = {
+        "T": arrays["positions"].shape[0] if arrays["positions"].ndim == 3 else None,
+        "N": arrays["positions"].shape[1] if arrays["positions"].ndim == 3 else None,
+        "S": arrays["shape_half_extents"].shape[0]
+        if "shape_half_extents" in arrays and arrays["shape_half_extents"].ndim == 2
+        else None,
+    }
     for name, value in arrays.items():
         if name not in FIELDS:
             continue
@@ -119,16 +132,19 @@ def check_rollout(arrays: dict[str, np.ndarray], where: str) -> None:
         if value.dtype != dtype or value.shape != expected:
             dims = [f"{s}={sizes[s]}" if isinstance(s, str) else str(s) for s in symbols]
             want = f"({dims[0]},)" if len(dims) == 1 else "(" + ", ".join(dims) + ")"
-            raise RolloutFileError(
-                f"{where}: {name}: expected shape {want} {dtype}, got {value.shape} {value.dtype}")
+            raise RolloutFileError(f"{where}: {name}: expected shape {want} {dtype}, got {value.shape} {value.dtype}")
         if value.dtype.kind == "f" and not np.isfinite(value).all():
             bad = np.argwhere(~np.isfinite(value))[0]
-            raise RolloutFileError(f"{where}: {name}: non-finite value {value[tuple(bad)]} at index {tuple(bad.tolist())}")
+            raise RolloutFileError(
+                f"{where}: {name}: non-finite value {value[tuple(bad)]} at index {tuple(bad.tolist())}"
+            )
     if sizes["T"] is not None and sizes["T"] < 2:
         raise RolloutFileError(f"{where}: positions: expected at least 2 frames, got {sizes['T']}")
     if not np.isin(arrays["material"], MATERIAL_CODES).all():
-        raise RolloutFileError(f"{where}: material: expected codes 0 (fluid), 1 (rigid), 2 (plastic), "
-                               f"got {sorted(set(np.unique(arrays['material']).tolist()))}")
+        raise RolloutFileError(
+            f"{where}: material: expected codes 0 (fluid), 1 (rigid), 2 (plastic), "
+            f"got {sorted(set(np.unique(arrays['material']).tolist()))}"
+        )
     if (arrays["instance"] < 0).any():
         raise RolloutFileError(f"{where}: instance: expected object ids >= 0")
     if (arrays["clusters"] < -1).any():
@@ -150,8 +166,9 @@ class RolloutWriter:
         self._atomic = atomic_path(self.path)
         self._tmp = self._atomic.__enter__()
         self._file = h5py.File(self._tmp, "w")
-        self._file.attrs.update(format_version=FORMAT_VERSION, env=env, dt=float(dt), generator=generator,
-                                config=config)
+        self._file.attrs.update(
+            format_version=FORMAT_VERSION, env=env, dt=float(dt), generator=generator, config=config
+        )
         self._group = self._file.create_group(ROLLOUT_GROUP)
         self.count = 0
 
@@ -174,7 +191,7 @@ class RolloutWriter:
         self._file.close()
         self._atomic.__exit__(RuntimeError, RuntimeError("aborted"), None)
 
-    def __enter__(self) -> "RolloutWriter":
+    def __enter__(self) -> RolloutWriter:
         return self
 
     def __exit__(self, kind, error, traceback) -> None:
@@ -184,8 +201,9 @@ class RolloutWriter:
             self.abort()
 
 
-def write_rollouts(path: str | os.PathLike, rollouts: Sequence[Rollout], *, env: str, dt: float,
-                   generator: str, config: str = "") -> None:
+def write_rollouts(
+    path: str | os.PathLike, rollouts: Sequence[Rollout], *, env: str, dt: float, generator: str, config: str = ""
+) -> None:
     with RolloutWriter(path, env=env, dt=dt, generator=generator, config=config) as writer:
         for rollout in rollouts:
             writer.add(rollout)
@@ -216,7 +234,8 @@ class RolloutFile:
                 raise RolloutFileError(f"{self.path}: attribute {key}: missing")
         if int(attrs["format_version"]) != FORMAT_VERSION:
             raise RolloutFileError(
-                f"{self.path}: attribute format_version: expected {FORMAT_VERSION}, got {attrs['format_version']}")
+                f"{self.path}: attribute format_version: expected {FORMAT_VERSION}, got {attrs['format_version']}"
+            )
         if ROLLOUT_GROUP not in self._file:
             raise RolloutFileError(f"{self.path}: group {ROLLOUT_GROUP}: missing")
         names = list(self._file[ROLLOUT_GROUP].keys())
@@ -228,8 +247,10 @@ class RolloutFile:
         ids = sorted(int(n) for n in names)
         if ids != list(range(len(ids))):
             gap = next(i for i, rid in enumerate(ids) if rid != i)
-            raise RolloutFileError(f"{self.path}: rollout {rollout_name(gap)}: missing (rollout ids must be 0..R-1 "
-                                   f"without gaps; found {len(ids)} rollouts up to {rollout_name(ids[-1])})")
+            raise RolloutFileError(
+                f"{self.path}: rollout {rollout_name(gap)}: missing (rollout ids must be 0..R-1 "
+                f"without gaps; found {len(ids)} rollouts up to {rollout_name(ids[-1])})"
+            )
         self.num_rollouts = len(ids)
 
     @property
@@ -283,6 +304,10 @@ class RolloutFile:
     def num_frames(self, index: int) -> int:
         return self._group_of(index)["positions"].shape[0]
 
+    def view(self, index: int) -> StoredRollout:
+        """Rollout `index` read frame by frame, without loading the whole rollout."""
+        return StoredRollout(self, index)
+
     def validate(self) -> None:
         for index in range(self.num_rollouts):
             self.rollout(index)
@@ -294,11 +319,25 @@ class RolloutFile:
     def close(self) -> None:
         self._file.close()
 
-    def __enter__(self) -> "RolloutFile":
+    def __enter__(self) -> RolloutFile:
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class StoredRollout:
+    """One rollout of an open file, read on demand (the frame access of `Rollout`)."""
+
+    def __init__(self, file: RolloutFile, index: int):
+        self.file, self.index = file, index
+        self.num_frames = file.num_frames(index)
+
+    def frames(self, name: str, start: int, stop: int) -> np.ndarray:
+        return self.file.frames(self.index, name, start, stop)
+
+    def has(self, name: str) -> bool:
+        return self.file.has(self.index, name)
 
 
 def split_paths(data_dir: str | os.PathLike, env: str, split: str) -> list[Path]:

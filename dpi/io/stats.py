@@ -4,13 +4,14 @@ Per dimension mean and std over all particles and frames of the train split of w
 positions, velocities (frames 1..T-1, where they are defined) and accelerations (frames 2..T-1), and
 for plastic scenes the same of the rest positions. Stored as `<env>/train.stats.json`.
 """
+
 from __future__ import annotations
 
 import json
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -30,7 +31,7 @@ class Moments:
     m2: np.ndarray
 
     @classmethod
-    def empty(cls, dim: int = 3) -> "Moments":
+    def empty(cls, dim: int = 3) -> Moments:
         return cls(0.0, np.zeros(dim), np.zeros(dim))
 
     def add(self, values: np.ndarray) -> None:
@@ -62,8 +63,7 @@ def rollout_moments(rollout: Rollout, dt: float, moments: dict[str, Moments]) ->
         series["rest_"] = (rollout.rest_positions, derive_velocities(rollout.rest_positions, dt))
     for prefix, (positions, velocities) in series.items():
         accelerations = velocities[2:] - velocities[1:-1]
-        for name, values in (("position", positions), ("velocity", velocities[1:]),
-                             ("acceleration", accelerations)):
+        for name, values in (("position", positions), ("velocity", velocities[1:]), ("acceleration", accelerations)):
             moments.setdefault(prefix + name, Moments.empty()).add(values)
 
 

@@ -3,6 +3,7 @@
 Prints a JSON line per file (env, rollouts, frames, particles); a bad file ends with one error line
 naming the file, rollout and field, and exit status 2.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -18,8 +19,13 @@ def summarize(path: str) -> dict:
         for rollout in rollouts:
             frames += rollout.num_frames
             particles = max(particles, rollout.num_particles)
-        return {"file": str(path), "env": rollouts.env, "rollouts": len(rollouts), "frames": frames,
-                "max_particles": particles}
+        return {
+            "file": str(path),
+            "env": rollouts.env,
+            "rollouts": len(rollouts),
+            "frames": frames,
+            "max_particles": particles,
+        }
 
 
 @exit_on_user_error

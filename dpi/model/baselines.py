@@ -1,7 +1,8 @@
 """Baselines without learned propagation. (The learned baselines are DPINet configurations: conf/model/.)"""
+
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Any
 
 import torch
 from torch import nn
@@ -17,10 +18,9 @@ class ConstantVelocity(nn.Module):
     Shapes: forward(graph) -> (P, D) normalised velocities, as DPINet.
     """
 
-    def __init__(self, env: Mapping[str, Any], stats: dict, roots: int = 0, hierarchy: bool = False,
-                 name: str = "constant_velocity", **unused: Any):
+    def __init__(self, scene: Scene, stats: dict, name: str = "constant_velocity", **unused: Any):
         super().__init__()
-        self.scene = Scene.from_config(env).with_hierarchy(int(roots), bool(hierarchy))
+        self.scene = scene
         self.normalizer = Normalizer(stats)
         self.out_dim = 6 if self.scene.has_plastic else 3
         self.graph_settings = {"relations": "radius", "max_particles": None}

@@ -1,18 +1,19 @@
 """DPI-Net: propagation stages composed from the scene description, then motion heads per material."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping
 
 import torch
 from torch import nn
 
 from dpi.errors import ConfigError
 from dpi.graph.data import NodeType, ParticleGraph, RelationType
+from dpi.materials import Material
 from dpi.model.features import Featurizer
 from dpi.model.heads import Predictor, RigidHead
 from dpi.model.propagation import PropagationStage
-from dpi.scene import Material, Scene
+from dpi.scene import Scene
 
 HEADS = ("material", "unified")
 TARGETS = ("velocity", "acceleration")
@@ -22,7 +23,7 @@ TARGETS = ("velocity", "acceleration")
 class StageSpec:
     name: str
     relations: tuple[RelationType, ...]
-    receivers: str          # "particles", "roots" or "hierarchical" (particles of objects with roots)
+    receivers: str  # "particles", "roots" or "hierarchical" (particles of objects with roots)
     steps: int
 
 
@@ -31,9 +32,11 @@ def stage_specs(scene: Scene, propagation_steps: int) -> list[StageSpec]:
     leaf = (RelationType.PARTICLE_PARTICLE,) + ((RelationType.SHAPE_PARTICLE,) if scene.num_shapes else ())
     specs = [StageSpec("leaf_to_leaf", leaf, "particles", propagation_steps)]
     if any(o.hierarchy for o in scene.objects):
-        specs += [StageSpec("leaf_to_root", (RelationType.LEAF_TO_ROOT,), "roots", 1),
-                  StageSpec("root_to_root", (RelationType.ROOT_TO_ROOT,), "roots", propagation_steps),
-                  StageSpec("root_to_leaf", (RelationType.ROOT_TO_LEAF,), "hierarchical", 1)]
+        specs += [
+            StageSpec("leaf_to_root", (RelationType.LEAF_TO_ROOT,), "roots", 1),
+            StageSpec("root_to_root", (RelationType.ROOT_TO_ROOT,), "roots", propagation_steps),
+            StageSpec("root_to_leaf", (RelationType.ROOT_TO_LEAF,), "hierarchical", 1),
+        ]
     return specs
 
 
@@ -50,32 +53,51 @@ class DPINet(nn.Module):
 
     `motion_scale`: how velocities and accelerations are normalised (dpi.model.normalizer).
 
+    `scene` is the env with the model's roots (`Scene.for_model`); `relations` and `max_particles` are
+    what the graph builder must build for it (`graph_settings`).
+
     Shapes: forward(graph) -> (P, D) over the graph's particle nodes in node order; D = 6 in plastic
     scenes ([rest, actual] velocities), else 3.
     """
 
-    def __init__(self, env: Mapping[str, Any], stats: dict, roots: int, hierarchy: bool = True,
-                 features: str = "relative", propagation_steps: int = 2, particle_hidden: int = 200,
-                 relation_hidden: int = 300, effect: int = 200, heads: str = "material", velocity_noise: float = 0.0,
-                 relations: str = "radius", hierarchy_all: bool = False, max_particles: int | None = None,
-                 target: str = "velocity", motion_scale: str = "per_axis", name: str = "dpi"):
+    def __init__(
+        self,
+        scene: Scene,
+        stats: dict,
+        features: str = "relative",
+        propagation_steps: int = 2,
+        particle_hidden: int = 200,
+        relation_hidden: int = 300,
+        effect: int = 200,
+        heads: str = "material",
+        velocity_noise: float = 0.0,
+        relations: str = "radius",
+        max_particles: int | None = None,
+        target: str = "velocity",
+        motion_scale: str = "per_axis",
+        name: str = "dpi",
+    ):
         super().__init__()
         if heads not in HEADS:
             raise ConfigError(f"model.heads: expected one of {', '.join(HEADS)}, got {heads!r}")
         if target not in TARGETS:
             raise ConfigError(f"model.target: expected one of {', '.join(TARGETS)}, got {target!r}")
         self.target = target
-        self.scene = Scene.from_config(env).with_hierarchy(int(roots), bool(hierarchy), bool(hierarchy_all))
-        # what the graph builder must build for this model
+        self.scene = scene
+        # what the graph builder must build for this model (the one route these settings take)
         self.graph_settings = {"relations": relations, "max_particles": max_particles}
         self.featurizer = Featurizer(self.scene, stats, features, velocity_noise, motion_scale)
         self.effect = effect
         self.specs = stage_specs(self.scene, propagation_steps)
         f = self.featurizer
-        self.stages = nn.ModuleDict({
-            spec.name: PropagationStage(f.node_dim, f.relation_dim, spec.steps, particle_hidden, relation_hidden,
-                                        effect)
-            for spec in self.specs})
+        self.stages = nn.ModuleDict(
+            {
+                spec.name: PropagationStage(
+                    f.node_dim, f.relation_dim, spec.steps, particle_hidden, relation_hidden, effect
+                )
+                for spec in self.specs
+            }
+        )
         self.out_dim = 6 if self.scene.has_plastic else 3
         self.heads = heads
         materials = self.scene.materials
@@ -94,8 +116,7 @@ class DPINet(nn.Module):
         x = torch.cat([attr, state], 1)
         h = x.new_zeros(graph.num_nodes, self.effect)
         for spec in self.specs:
-            selected = torch.isin(graph.relation_type,
-                                  torch.tensor([int(r) for r in spec.relations], device=x.device))
+            selected = torch.isin(graph.relation_type, torch.tensor([int(r) for r in spec.relations], device=x.device))
             edge_index, relation_type = graph.edge_index[:, selected], graph.relation_type[selected]
             relation_features = self.featurizer.relations(graph, attr, state, edge_index, relation_type)
             h = self.stages[spec.name](h, x, edge_index, relation_features, self._receivers(graph, spec.receivers))
@@ -128,9 +149,14 @@ class DPINet(nn.Module):
         if self.rigid_head is not None:
             rigid = material == Material.RIGID
             velocity = graph.vel[particles][rigid, -1] if self.target == "acceleration" else None
-            out[rigid, -3:] = self.rigid_head(h[rigid], graph.pos[particles][rigid],
-                                              graph.object_index[particles][rigid], self.normalizer, self.scene.dt,
-                                              velocity)
+            out[rigid, -3:] = self.rigid_head(
+                h[rigid],
+                graph.pos[particles][rigid],
+                graph.object_index[particles][rigid],
+                self.normalizer,
+                self.scene.dt,
+                velocity,
+            )
         return out
 
     def _as_velocity(self, graph: ParticleGraph, particles: torch.Tensor, out: torch.Tensor) -> torch.Tensor:

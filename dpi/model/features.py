@@ -8,6 +8,7 @@ Two modes:
   position; relations carry the sender's offset from the receiver (for a box: from its nearest
   surface point), its length and the relation type.
 """
+
 from __future__ import annotations
 
 import torch
@@ -17,8 +18,9 @@ from torch_geometric.utils import scatter
 from dpi.errors import ConfigError
 from dpi.graph.data import FIRST_SHAPE_KIND, ROOT_KIND, NodeType, ParticleGraph, RelationType
 from dpi.graph.shapes import box_surface_offsets
+from dpi.materials import Material
 from dpi.model.normalizer import Normalizer
-from dpi.scene import Material, Scene
+from dpi.scene import Scene
 
 MODES = ("original", "relative")
 OFFSET_DIM = 6  # rigid particles: position and velocity relative to their object's centre of mass
@@ -33,8 +35,14 @@ class Featurizer(nn.Module):
     """Shapes: nodes(graph) -> attr (n, attr_dim), state (n, state_dim);
     relations(...) -> (E, relation_dim)."""
 
-    def __init__(self, scene: Scene, stats: dict, mode: str = "relative", velocity_noise: float = 0.0,
-                 motion_scale: str = "per_axis"):
+    def __init__(
+        self,
+        scene: Scene,
+        stats: dict,
+        mode: str = "relative",
+        velocity_noise: float = 0.0,
+        motion_scale: str = "per_axis",
+    ):
         super().__init__()
         if mode not in MODES:
             raise ConfigError(f"model.features: expected one of {', '.join(MODES)}, got {mode!r}")
@@ -47,9 +55,12 @@ class Featurizer(nn.Module):
         table[torch.tensor(kinds)] = torch.arange(len(kinds))
         self.register_buffer("kind_column", table, persistent=False)
         self.num_kinds = len(kinds)
-        self.faces = [(axis, face, sign) for side, faces, sign in (("lower", scene.boundary_lower, 1.0),
-                                                                   ("upper", scene.boundary_upper, -1.0))
-                      for axis, face in enumerate(faces) if face is not None]
+        self.faces = [
+            (axis, face, sign)
+            for side, faces, sign in (("lower", scene.boundary_lower, 1.0), ("upper", scene.boundary_upper, -1.0))
+            for axis, face in enumerate(faces)
+            if face is not None
+        ]
         self.attr_dim = self.num_kinds + len(scene.physical_params) + OFFSET_DIM
         history = scene.history + 1
         series = 2 if scene.has_plastic else 1
@@ -90,8 +101,9 @@ class Featurizer(nn.Module):
         centre = scatter(graph.pos[rigid], objects, 0, reduce="mean")[objects]
         centre_velocity = scatter(velocity, objects, 0, reduce="mean")[objects]
         norm = self.normalizer
-        offsets[rigid] = torch.cat([norm.scale("position", graph.pos[rigid] - centre),
-                                    norm.scale("velocity", velocity - centre_velocity)], 1)
+        offsets[rigid] = torch.cat(
+            [norm.scale("position", graph.pos[rigid] - centre), norm.scale("velocity", velocity - centre_velocity)], 1
+        )
         return offsets
 
     def _velocities(self, graph: ParticleGraph) -> list[torch.Tensor]:
@@ -118,11 +130,17 @@ class Featurizer(nn.Module):
         if self.scene.has_plastic:
             parts.append((graph.rest_pos - graph.pos) / radius)
         for axis, face, sign in self.faces:
-            parts.append(((graph.pos[:, axis:axis + 1] - face) * sign / radius).clamp(0.0, 1.0))
+            parts.append(((graph.pos[:, axis : axis + 1] - face) * sign / radius).clamp(0.0, 1.0))
         return torch.cat(parts + self._shape_pose(graph), 1)
 
-    def relations(self, graph: ParticleGraph, attr: torch.Tensor, state: torch.Tensor, edge_index: torch.Tensor,
-                  relation_type: torch.Tensor) -> torch.Tensor:
+    def relations(
+        self,
+        graph: ParticleGraph,
+        attr: torch.Tensor,
+        state: torch.Tensor,
+        edge_index: torch.Tensor,
+        relation_type: torch.Tensor,
+    ) -> torch.Tensor:
         sender, receiver = edge_index
         ends = [attr[receiver], attr[sender], state[receiver], state[sender]]
         if self.mode == "original":
@@ -134,8 +152,9 @@ class Featurizer(nn.Module):
         return torch.cat(ends + [offset / radius, length[:, None] / radius, onehot], 1)
 
     @staticmethod
-    def _sender_offsets(graph: ParticleGraph, sender: torch.Tensor, receiver: torch.Tensor,
-                        relation_type: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _sender_offsets(
+        graph: ParticleGraph, sender: torch.Tensor, receiver: torch.Tensor, relation_type: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Offset from the receiver to the sender, and its length. For a box the sender is the point of
         its surface nearest the receiver and the length is signed (negative inside), so a particle that
         has entered a wall still sees which way is out.
@@ -147,6 +166,7 @@ class Featurizer(nn.Module):
         boxes = relation_type == RelationType.SHAPE_PARTICLE
         if boxes.any():
             box, particle = sender[boxes], receiver[boxes]
-            offset[boxes], length[boxes] = box_surface_offsets(graph.pos[particle], graph.pos[box], graph.quat[box],
-                                                               graph.half_extents[box])
+            offset[boxes], length[boxes] = box_surface_offsets(
+                graph.pos[particle], graph.pos[box], graph.quat[box], graph.half_extents[box]
+            )
         return offset, length

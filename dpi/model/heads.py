@@ -1,4 +1,5 @@
 """Motion predictors per material, reading particle effects, predicting normalised velocities at t+1."""
+
 from __future__ import annotations
 
 import torch
@@ -37,17 +38,25 @@ class RigidHead(nn.Module):
         self.predictor = Predictor(effect, 7, hidden)
         self.register_buffer("identity", torch.tensor([0.0, 0.0, 0.0, 1.0]), persistent=False)
 
-    def forward(self, h: torch.Tensor, pos: torch.Tensor, objects: torch.Tensor, normalizer: Normalizer,
-                dt: float, velocity: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(
+        self,
+        h: torch.Tensor,
+        pos: torch.Tensor,
+        objects: torch.Tensor,
+        normalizer: Normalizer,
+        dt: float,
+        velocity: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         objects = torch.unique(objects, return_inverse=True)[1]
-        out = self.predictor(scatter(h, objects, 0, reduce="mean"))          # (objects, 7)
+        out = self.predictor(scatter(h, objects, 0, reduce="mean"))  # (objects, 7)
         quat = out[:, :4] + self.identity
-        rotation = quat_to_matrix(quat / quat.norm(dim=1, keepdim=True))       # (objects, 3, 3)
+        rotation = quat_to_matrix(quat / quat.norm(dim=1, keepdim=True))  # (objects, 3, 3)
         if velocity is None:
             centre_velocity = normalizer.denormalize("velocity", out[:, 4:])
         else:
-            centre_velocity = scatter(velocity, objects, 0, reduce="mean") \
-                + normalizer.denormalize("acceleration", out[:, 4:])
+            centre_velocity = scatter(velocity, objects, 0, reduce="mean") + normalizer.denormalize(
+                "acceleration", out[:, 4:]
+            )
         centre = scatter(pos, objects, 0, reduce="mean")
         arm = pos - centre[objects]
         moved = centre[objects] + centre_velocity[objects] * dt + torch.einsum("mij,mj->mi", rotation[objects], arm)

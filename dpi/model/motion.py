@@ -1,4 +1,5 @@
 """From graphs to velocity targets and from predicted velocities back to positions (post-processing)."""
+
 from __future__ import annotations
 
 import torch
@@ -17,8 +18,9 @@ def velocity_targets(graph: ParticleGraph, normalizer: Normalizer, dt: float, pl
     return torch.cat([normalizer.normalize("rest_velocity", rest), actual], 1)
 
 
-def next_positions(graph: ParticleGraph, prediction: torch.Tensor, normalizer: Normalizer, dt: float,
-                   plastic: bool) -> tuple[torch.Tensor, torch.Tensor | None]:
+def next_positions(
+    graph: ParticleGraph, prediction: torch.Tensor, normalizer: Normalizer, dt: float, plastic: bool
+) -> tuple[torch.Tensor, torch.Tensor | None]:
     """Positions at t+1 of the particle nodes: p + v dt. Shapes: prediction (P, D) -> (P, 3), (P, 3) | None."""
     particles = graph.node_type == NodeType.PARTICLE
     actual = graph.pos[particles] + normalizer.denormalize("velocity", prediction[:, -3:]) * dt

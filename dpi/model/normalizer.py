@@ -6,6 +6,7 @@ Motion (velocities and accelerations) is scaled `per_axis` (each axis by its own
 `isotropic` (all axes by the root mean square of the three): per axis, a scene whose motion is small
 along one axis (FluidShake's thin z) weighs that axis's errors, in metres, many times over the others.
 """
+
 from __future__ import annotations
 
 import torch

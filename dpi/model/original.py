@@ -1,14 +1,17 @@
 """Original DPI-Net release: its checkpoints (state_dicts) and its `stat.h5` normalisation files."""
+
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import h5py
 import torch
 
 from dpi.errors import UserError
 from dpi.model.dpinet import DPINet
+from dpi.scene import SCENE_KEYS, Scene
 
 # original key prefix -> ours, for stage i and the predictors
 STAGE_KEYS = {
@@ -34,8 +37,9 @@ def read_original_stats(path: str | Path) -> dict[str, dict]:
     for name, table in tables.items():
         quantity = {"positions": "position", "velocities": "velocity"}[name]
         std = [float(s) if s > 0 else 1.0 for s in table[:, 1]]
-        blocks = {quantity: slice(-3, None)} if len(table) == 3 else {f"rest_{quantity}": slice(0, 3),
-                                                                     quantity: slice(3, 6)}
+        blocks = (
+            {quantity: slice(-3, None)} if len(table) == 3 else {f"rest_{quantity}": slice(0, 3), quantity: slice(3, 6)}
+        )
         for key, rows in blocks.items():
             stats[key] = {"mean": table[rows, 0].tolist(), "std": std[rows], "count": float(table[0, 2])}
     return stats
@@ -47,12 +51,12 @@ def convert_state_dict(original: Mapping[str, torch.Tensor], stage_names: list[s
     for key, value in original.items():
         for old, new in HEAD_KEYS.items():
             if key.startswith(old):
-                converted[new + key[len(old):]] = value
+                converted[new + key[len(old) :]] = value
         for i, stage in enumerate(stage_names):
             for old, new in STAGE_KEYS.items():
                 prefix = old.format(i=i)
                 if key.startswith(prefix):
-                    converted[new.format(stage=stage) + key[len(prefix):]] = value
+                    converted[new.format(stage=stage) + key[len(prefix) :]] = value
     return converted
 
 
@@ -62,7 +66,9 @@ def load_original_checkpoint(path: str | Path, env: Mapping[str, Any], stats: di
         original = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:  # torch raises several kinds for a bad file
         raise UserError(f"ckpt={path}: not a loadable state_dict: {error}") from None
-    model = DPINet(env, stats, **{**model_args, "features": "original"})
+    scene = Scene.for_model(env, model_args)
+    network_args = {k: v for k, v in model_args.items() if k not in SCENE_KEYS}
+    model = DPINet(scene, stats, **{**network_args, "features": "original"})
     weights = convert_state_dict(original, [spec.name for spec in model.specs])
     own = {k for k in model.state_dict() if not k.startswith("featurizer.")}
     missing, shapes = own - set(weights), []

@@ -1,4 +1,5 @@
 """One propagation stage of DPI-Net: encoders, then L steps of relation and particle propagation."""
+
 from __future__ import annotations
 
 import torch
@@ -26,8 +27,15 @@ class PropagationStage(MessagePassing):
     relation_features (E, relation_dim), receivers (n,) bool -> (n, effect).
     """
 
-    def __init__(self, node_dim: int, relation_dim: int, steps: int, particle_hidden: int = 200,
-                 relation_hidden: int = 300, effect: int = 200):
+    def __init__(
+        self,
+        node_dim: int,
+        relation_dim: int,
+        steps: int,
+        particle_hidden: int = 200,
+        relation_hidden: int = 300,
+        effect: int = 200,
+    ):
         super().__init__(aggr="add")
         self.steps = steps
         self.particle_encoder = mlp([node_dim, particle_hidden, particle_hidden])
@@ -35,8 +43,14 @@ class PropagationStage(MessagePassing):
         self.relation_propagator = nn.Linear(relation_hidden + 2 * effect, effect)
         self.particle_propagator = nn.Linear(particle_hidden + effect, effect)
 
-    def forward(self, h: torch.Tensor, x: torch.Tensor, edge_index: torch.Tensor, relation_features: torch.Tensor,
-                receivers: torch.Tensor) -> torch.Tensor:
+    def forward(
+        self,
+        h: torch.Tensor,
+        x: torch.Tensor,
+        edge_index: torch.Tensor,
+        relation_features: torch.Tensor,
+        receivers: torch.Tensor,
+    ) -> torch.Tensor:
         particle_code = self.particle_encoder(x[receivers])
         relation_code = self.relation_encoder(relation_features)
         # W_R [c_ij, h_i, h_j] = W_c c_ij + W_i h_i + W_j h_j: the relation code's share is fixed over the
@@ -46,8 +60,9 @@ class PropagationStage(MessagePassing):
         w_particle, w_effect = self._split(self.particle_propagator, particle_code.shape[1])
         particle_term = torch.addmm(self.particle_propagator.bias, particle_code, w_particle.T)
         for _ in range(self.steps):
-            aggregated = self.propagate(edge_index, relation_term=relation_term, receiver_term=h @ w_receiver.T,
-                                        sender_term=h @ w_sender.T)
+            aggregated = self.propagate(
+                edge_index, relation_term=relation_term, receiver_term=h @ w_receiver.T, sender_term=h @ w_sender.T
+            )
             updated = torch.relu(particle_term + aggregated[receivers] @ w_effect.T + h[receivers])
             h = h.index_put((receivers,), updated)
         return h
@@ -57,8 +72,9 @@ class PropagationStage(MessagePassing):
         """Column blocks of a Linear's weight: the first `first` inputs, then equal effect-sized blocks."""
         weight = linear.weight
         effect = linear.out_features
-        return (weight[:, :first],) + tuple(weight[:, i:i + effect] for i in range(first, weight.shape[1], effect))
+        return (weight[:, :first],) + tuple(weight[:, i : i + effect] for i in range(first, weight.shape[1], effect))
 
-    def message(self, relation_term: torch.Tensor, receiver_term_i: torch.Tensor,
-                sender_term_j: torch.Tensor) -> torch.Tensor:
+    def message(
+        self, relation_term: torch.Tensor, receiver_term_i: torch.Tensor, sender_term_j: torch.Tensor
+    ) -> torch.Tensor:
         return torch.relu(relation_term + receiver_term_i + sender_term_j)

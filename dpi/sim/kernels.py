@@ -5,6 +5,7 @@ plain NumPy implementation of the same functions, computes the same numbers. Len
 Shapes: p (N, 3) float64; neighbour lists in CSR form: start (N + 1,), index (K,), self
 excluded.
 """
+
 from __future__ import annotations
 
 import math
@@ -141,8 +142,8 @@ def density_delta(p, start, index, fluid, inv_mass, h, rho0, relaxation, cohesio
     Solid neighbours count in a fluid particle's density, and a solid particle takes the reaction of
     its fluid neighbours' corrections, scaled by its inverse mass (the fluid's pressure on a body:
     buoyancy). The kernel values of each pair are computed once, in the multipliers' pass."""
-    grad = np.empty(index.shape[0])   # |grad W_ij| / r_ij per pair
-    corr = np.empty(index.shape[0])   # s_corr per pair
+    grad = np.empty(index.shape[0])  # |grad W_ij| / r_ij per pair
+    corr = np.empty(index.shape[0])  # s_corr per pair
     lam = _density_lambdas(p, start, index, fluid, h, rho0, relaxation, cohesion, corr_k, corr_dq, grad, corr)
     dp = np.zeros((p.shape[0], 3))
     for i in range(p.shape[0]):
@@ -268,7 +269,7 @@ def polar_rotation(a, quat, iterations=50, tolerance=1e-13):
         k = math.sin(half) / angle
         dx, dy, dz, dw = ox * k, oy * k, oz * k, math.cos(half)
         x, y, z, w = quat[0], quat[1], quat[2], quat[3]
-        quat[0] = dw * x + dx * w + dy * z - dz * y    # quat <- step * quat
+        quat[0] = dw * x + dx * w + dy * z - dz * y  # quat <- step * quat
         quat[1] = dw * y - dx * z + dy * w + dz * x
         quat[2] = dw * z + dx * y - dy * x + dz * w
         quat[3] = dw * w - dx * x - dy * y - dz * z
@@ -393,8 +394,11 @@ def _second_moment_det(q, a, b):
         for r in range(3):
             for c in range(3):
                 m[r, c] += q[k, r] * q[k, c]
-    return (m[0, 0] * (m[1, 1] * m[2, 2] - m[1, 2] * m[2, 1]) - m[0, 1] * (m[1, 0] * m[2, 2] - m[1, 2] * m[2, 0])
-            + m[0, 2] * (m[1, 0] * m[2, 1] - m[1, 1] * m[2, 0]))
+    return (
+        m[0, 0] * (m[1, 1] * m[2, 2] - m[1, 2] * m[2, 1])
+        - m[0, 1] * (m[1, 0] * m[2, 2] - m[1, 2] * m[2, 0])
+        + m[0, 2] * (m[1, 0] * m[2, 1] - m[1, 1] * m[2, 0])
+    )
 
 
 @njit(cache=True)
@@ -444,8 +448,13 @@ def _collide_box(p, previous, centre, rot, half, motion, margin, friction):
         g2 = h2 - abs(l2)
         if g2 <= 0.0:
             continue
-        axis, push = (0, g0 if l0 >= 0.0 else -g0) if g0 <= g1 and g0 <= g2 else \
-            (1, g1 if l1 >= 0.0 else -g1) if g1 <= g2 else (2, g2 if l2 >= 0.0 else -g2)
+        axis, push = (
+            (0, g0 if l0 >= 0.0 else -g0)
+            if g0 <= g1 and g0 <= g2
+            else (1, g1 if l1 >= 0.0 else -g1)
+            if g1 <= g2
+            else (2, g2 if l2 >= 0.0 else -g2)
+        )
         n0, n1, n2 = rot[0, axis], rot[1, axis], rot[2, axis]
         p[i, 0] += push * n0
         p[i, 1] += push * n1

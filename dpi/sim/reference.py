@@ -3,6 +3,7 @@
 Same signatures and results as `dpi/sim/kernels.py`; sums run in the same order (per receiver, over
 neighbours sorted by index), so the two agree to rounding.
 """
+
 from __future__ import annotations
 
 import math

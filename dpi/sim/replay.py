@@ -6,6 +6,7 @@ replay runs the same scenario: the recorded frame 0 (and its velocities, where s
 kinematic boxes frame by frame, the recorded plastic parameters; bodies and clusters are made the way
 the scene scripts make them.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -13,14 +14,15 @@ from omegaconf import DictConfig
 
 from dpi.errors import UserError
 from dpi.io.rollouts import Rollout
-from dpi.scene import Material
+from dpi.materials import Material
 from dpi.sim.scenes.common import simulate, solver_for
 from dpi.sim.scenes.ricegrip import PLASTIC_PARAMS, add_plastic_clusters
 from dpi.sim.solver import Boxes, ShapeGroups
 
 
-def shape_groups(env: DictConfig, x: np.ndarray, material: np.ndarray, instance: np.ndarray,
-                 attrs: dict) -> ShapeGroups:
+def shape_groups(
+    env: DictConfig, x: np.ndarray, material: np.ndarray, instance: np.ndarray, attrs: dict
+) -> ShapeGroups:
     """A rigid group per rigid object; overlapping plastic clusters (the RiceGrip rule) per plastic one."""
     groups = ShapeGroups()
     for obj in np.unique(instance):
@@ -50,12 +52,22 @@ def replay(env: DictConfig, recorded: Rollout, backend: str = "numba") -> Rollou
     def boxes_at(t: int) -> Boxes:
         if not recorded.num_shapes:
             return Boxes.none()
-        return Boxes(recorded.shape_positions[t].astype(np.float64), recorded.shape_quats[t].astype(np.float64),
-                     recorded.shape_half_extents.astype(np.float64))
+        return Boxes(
+            recorded.shape_positions[t].astype(np.float64),
+            recorded.shape_quats[t].astype(np.float64),
+            recorded.shape_half_extents.astype(np.float64),
+        )
 
     plastic = bool((recorded.material == Material.PLASTIC).any())
     positions, rest, _ = simulate(solver, x, recorded.num_frames, 0, boxes_at, record_rest=plastic, v=v)
-    return Rollout(positions=positions, rest_positions=rest, material=recorded.material, instance=recorded.instance,
-                   clusters=recorded.clusters, shape_positions=recorded.shape_positions,
-                   shape_quats=recorded.shape_quats, shape_half_extents=recorded.shape_half_extents,
-                   attrs=dict(recorded.attrs))
+    return Rollout(
+        positions=positions,
+        rest_positions=rest,
+        material=recorded.material,
+        instance=recorded.instance,
+        clusters=recorded.clusters,
+        shape_positions=recorded.shape_positions,
+        shape_quats=recorded.shape_quats,
+        shape_half_extents=recorded.shape_half_extents,
+        attrs=dict(recorded.attrs),
+    )

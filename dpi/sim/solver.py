@@ -7,6 +7,7 @@ projection of rigid bodies (kept inside the faces), velocities from the position
 viscosity, and volume-keeping plastic creep of soft clusters. The kernels come from
 `kernels` (Numba) or `reference` (NumPy), which agree to rounding.
 """
+
 from __future__ import annotations
 
 import math
@@ -23,23 +24,23 @@ BACKENDS = {"numba": kernels, "numpy": reference}
 class SolverParams:
     """Lengths in metres, time in seconds."""
 
-    dt: float = 1.0 / 60.0            # one frame
+    dt: float = 1.0 / 60.0  # one frame
     substeps: int = 2
     iterations: int = 4
     gravity: float = -9.8
-    damping: float = 0.0              # 1/s: velocities decay as exp(-damping t) (FleX's damping; drag on the drops)
-    spacing: float = 0.05             # particle rest distance: contacts between bodies, faces, boxes
+    damping: float = 0.0  # 1/s: velocities decay as exp(-damping t) (FleX's damping; drag on the drops)
+    spacing: float = 0.05  # particle rest distance: contacts between bodies, faces, boxes
     fluid_spacing: float | None = None  # the fluid's rest distance (density), when not `spacing`
-    kernel_scale: float = 2.0         # fluid kernel radius / fluid rest distance
-    relaxation: float = 0.1           # PBF epsilon, relative to the rest gradient norm
-    corr_k: float = 0.1               # artificial pressure, relative to the multipliers' scale
-    corr_dq: float = 0.2              # ... at this fraction of the kernel radius
-    viscosity: float = 0.01           # XSPH
-    cohesion: float = 0.0             # share of the density constraint that pulls (under-dense) particles together
-    friction: float = 0.1             # at faces and boxes, per iteration
-    max_speed: float = 10.0           # velocities are clamped here (m/s): no blow-up in any range
+    kernel_scale: float = 2.0  # fluid kernel radius / fluid rest distance
+    relaxation: float = 0.1  # PBF epsilon, relative to the rest gradient norm
+    corr_k: float = 0.1  # artificial pressure, relative to the multipliers' scale
+    corr_dq: float = 0.2  # ... at this fraction of the kernel radius
+    viscosity: float = 0.01  # XSPH
+    cohesion: float = 0.0  # share of the density constraint that pulls (under-dense) particles together
+    friction: float = 0.1  # at faces and boxes, per iteration
+    max_speed: float = 10.0  # velocities are clamped here (m/s): no blow-up in any range
     collision_margin: float | None = None  # particles keep this far from faces and boxes (default spacing / 2)
-    solid_mass: float = 1.0           # a solid particle's mass relative to a fluid particle's (contacts, pressure)
+    solid_mass: float = 1.0  # a solid particle's mass relative to a fluid particle's (contacts, pressure)
 
     @property
     def margin(self) -> float:
@@ -74,8 +75,15 @@ class ShapeGroups:
     def count(self) -> int:
         return len(self.start) - 1
 
-    def add(self, members: np.ndarray, positions: np.ndarray, stiffness: float, rigid: bool,
-            threshold: float = 0.0, creep: float = 0.0) -> None:
+    def add(
+        self,
+        members: np.ndarray,
+        positions: np.ndarray,
+        stiffness: float,
+        rigid: bool,
+        threshold: float = 0.0,
+        creep: float = 0.0,
+    ) -> None:
         rest = positions[members] - positions[members].mean(0)
         self.start = np.append(self.start, self.start[-1] + len(members))
         self.index = np.concatenate([self.index, members]).astype(np.int64)
@@ -95,7 +103,7 @@ class Boxes:
     half_extents: np.ndarray
 
     @classmethod
-    def none(cls) -> "Boxes":
+    def none(cls) -> Boxes:
         return cls(np.zeros((0, 3)), np.zeros((0, 4)), np.zeros((0, 3)))
 
 
@@ -103,9 +111,20 @@ def quat_matrices(quats: np.ndarray) -> np.ndarray:
     """(S, 4) x y z w -> (S, 3, 3)."""
     q = quats / np.linalg.norm(quats, axis=1, keepdims=True).clip(1e-12)
     x, y, z, w = q.T
-    return np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-                     2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-                     2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], 1).reshape(-1, 3, 3)
+    return np.stack(
+        [
+            1 - 2 * (y * y + z * z),
+            2 * (x * y - z * w),
+            2 * (x * z + y * w),
+            2 * (x * y + z * w),
+            1 - 2 * (x * x + z * z),
+            2 * (y * z - x * w),
+            2 * (x * z - y * w),
+            2 * (y * z + x * w),
+            1 - 2 * (x * x + y * y),
+        ],
+        1,
+    ).reshape(-1, 3, 3)
 
 
 def lattice_sums(spacing: float, h: float) -> tuple[float, float]:
@@ -124,8 +143,16 @@ class Solver:
     """Steps particles: fluid (`fluid`), bodies (`body`: particles of one object share a body id; a
     fluid is one body), shape-matching `groups`, the container faces `lower`/`upper` (nan = open)."""
 
-    def __init__(self, params: SolverParams, fluid: np.ndarray, body: np.ndarray, groups: ShapeGroups | None = None,
-                 lower=(math.nan,) * 3, upper=(math.nan,) * 3, backend: str = "numba"):
+    def __init__(
+        self,
+        params: SolverParams,
+        fluid: np.ndarray,
+        body: np.ndarray,
+        groups: ShapeGroups | None = None,
+        lower=(math.nan,) * 3,
+        upper=(math.nan,) * 3,
+        backend: str = "numba",
+    ):
         self.params = params
         self.k = BACKENDS[backend]
         self.fluid = np.asarray(fluid, bool)
@@ -144,8 +171,13 @@ class Solver:
         # pairs are needed for the fluid's kernel, or for contacts between bodies; one solid needs none
         self.any_fluid = bool(self.fluid.any())
         self.any_contacts = len(np.unique(self.body)) > 1  # within a body (a fluid is one) nothing collides
-        self.search_radius = max(params.kernel_radius, params.spacing) if self.any_fluid else \
-            params.spacing if self.any_contacts else None
+        self.search_radius = (
+            max(params.kernel_radius, params.spacing)
+            if self.any_fluid
+            else params.spacing
+            if self.any_contacts
+            else None
+        )
 
     def step(self, x: np.ndarray, v: np.ndarray, boxes_from: Boxes, boxes_to: Boxes) -> tuple[np.ndarray, np.ndarray]:
         """One frame. Shapes: x, v (N, 3) -> (N, 3), (N, 3); boxes move linearly from `boxes_from` to `boxes_to`."""
@@ -155,7 +187,9 @@ class Solver:
             x, v = self.substep(x, v, _between(boxes_from, boxes_to, start_f), _between(boxes_from, boxes_to, end_f))
         return x, v
 
-    def substep(self, x: np.ndarray, v: np.ndarray, boxes_from: Boxes, boxes_to: Boxes) -> tuple[np.ndarray, np.ndarray]:
+    def substep(
+        self, x: np.ndarray, v: np.ndarray, boxes_from: Boxes, boxes_to: Boxes
+    ) -> tuple[np.ndarray, np.ndarray]:
         p_, k, g = self.params, self.k, self.groups
         dt = p_.dt / p_.substeps
         h = p_.kernel_radius
@@ -174,17 +208,39 @@ class Solver:
             contact_start, contact_index = k.contact_candidates(start, index, self.fluid, self.body)
         for _ in range(p_.iterations):  # p is this substep's own array: corrections apply in place
             if self.any_fluid:
-                p += k.density_delta(p, start, index, self.fluid, self.inv_mass, h, self.rho0, self.epsilon,
-                                     p_.cohesion, self.corr_k, p_.corr_dq)
+                p += k.density_delta(
+                    p,
+                    start,
+                    index,
+                    self.fluid,
+                    self.inv_mass,
+                    h,
+                    self.rho0,
+                    self.epsilon,
+                    p_.cohesion,
+                    self.corr_k,
+                    p_.corr_dq,
+                )
             if self.any_contacts:
-                contact, count = k.contact_delta(p, contact_start, contact_index, self.fluid, self.body, self.inv_mass,
-                                                 p_.spacing)
+                contact, count = k.contact_delta(
+                    p, contact_start, contact_index, self.fluid, self.body, self.inv_mass, p_.spacing
+                )
                 p += contact / np.maximum(count, 1.0)[:, None]
             if g.count:
                 match, count, _, _ = k.shape_match(p, g.start, g.index, g.rest, g.stiffness, self.group_quats)
                 p += match / np.maximum(count, 1.0)[:, None]
-            p = k.collide(p, x, self.lower, self.upper, boxes_to.centres, rotations, boxes_to.half_extents,
-                          motion, p_.margin, p_.friction)
+            p = k.collide(
+                p,
+                x,
+                self.lower,
+                self.upper,
+                boxes_to.centres,
+                rotations,
+                boxes_to.half_extents,
+                motion,
+                p_.margin,
+                p_.friction,
+            )
         if g.count:
             p = self._finish_groups(p)
         v = (p - x) / dt
@@ -229,5 +285,6 @@ def _between(a: Boxes, b: Boxes, f: float) -> Boxes:
     if not len(a.centres):
         return a
     quats = (1 - f) * a.quats + f * b.quats
-    return Boxes(a.centres + f * (b.centres - a.centres), quats / np.linalg.norm(quats, axis=1, keepdims=True),
-                 a.half_extents)
+    return Boxes(
+        a.centres + f * (b.centres - a.centres), quats / np.linalg.norm(quats, axis=1, keepdims=True), a.half_extents
+    )

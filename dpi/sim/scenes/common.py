@@ -1,7 +1,8 @@
 """What the scene scripts share: lattices of particles, the solver from the env, the frame loop."""
+
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from omegaconf import DictConfig
@@ -21,18 +22,26 @@ def solver_params(env: DictConfig, scale: float) -> SolverParams:
     sim = env.simulator
     solid_mass = float(sim.get("solid_mass", 1.0))
     if not solid_mass > 0:
-        raise ConfigError(f"env.simulator.solid_mass: expected a positive mass (relative to a fluid particle's), "
-                          f"got {solid_mass}")
+        raise ConfigError(
+            f"env.simulator.solid_mass: expected a positive mass (relative to a fluid particle's), got {solid_mass}"
+        )
 
     def length(key: str) -> float | None:
         return None if sim.get(key) is None else float(sim[key]) / scale
 
-    return SolverParams(dt=float(env.dt), iterations=int(sim.iterations), spacing=float(sim.spacing) / scale,
-                        viscosity=float(sim.viscosity), friction=float(sim.friction),
-                        cohesion=float(sim.get("cohesion", 0.0)), damping=float(sim.get("damping", 0.0)),
-                        corr_k=float(sim.get("corr_k", 0.1)), fluid_spacing=length("fluid_spacing"),
-                        solid_mass=solid_mass,
-                        collision_margin=length("collision_margin"))
+    return SolverParams(
+        dt=float(env.dt),
+        iterations=int(sim.iterations),
+        spacing=float(sim.spacing) / scale,
+        viscosity=float(sim.viscosity),
+        friction=float(sim.friction),
+        cohesion=float(sim.get("cohesion", 0.0)),
+        damping=float(sim.get("damping", 0.0)),
+        corr_k=float(sim.get("corr_k", 0.1)),
+        fluid_spacing=length("fluid_spacing"),
+        solid_mass=solid_mass,
+        collision_margin=length("collision_margin"),
+    )
 
 
 def solver_for(env: DictConfig, fluid, body, groups: ShapeGroups | None, scale: float, backend: str) -> Solver:
@@ -42,9 +51,15 @@ def solver_for(env: DictConfig, fluid, body, groups: ShapeGroups | None, scale: 
     return Solver(params, fluid, body, groups, lower=lower, upper=upper, backend=backend)
 
 
-def simulate(solver: Solver, x: np.ndarray, frames: int, warmup: int,
-             boxes_at: Callable[[int], Boxes] = lambda t: Boxes.none(), record_rest: bool = False,
-             v: np.ndarray | None = None):
+def simulate(
+    solver: Solver,
+    x: np.ndarray,
+    frames: int,
+    warmup: int,
+    boxes_at: Callable[[int], Boxes] = lambda t: Boxes.none(),
+    record_rest: bool = False,
+    v: np.ndarray | None = None,
+):
     """Run `warmup` frames, then record `frames` frames (frame t's boxes from `boxes_at(t)`), starting
     from velocities `v` (zero when None).
 

@@ -1,10 +1,12 @@
 """FluidFall: two viscous drops (4^3 and 5^3 particles) fall, collide and merge."""
+
 from __future__ import annotations
 
 import numpy as np
 from omegaconf import DictConfig
 
 from dpi.io.rollouts import Rollout, derive_velocities
+from dpi.materials import Material
 from dpi.sim.scenes.common import lattice, simulate, solver_for
 
 
@@ -22,6 +24,11 @@ def simulate_rollout(env: DictConfig, rng: np.random.Generator, scale: float, ba
     positions, _, first_velocity = simulate(solver, x, int(env.frames), int(env.simulator.warmup_frames))
     velocities = derive_velocities(positions, float(env.dt))
     velocities[0] = first_velocity
-    return Rollout(positions=positions, material=np.zeros(len(x), np.int8), instance=instance,
-                   clusters=np.full(len(x), -1, np.int32), velocities=velocities,
-                   attrs={"centre_small": drops[0].mean(0), "centre_large": drops[1].mean(0)})
+    return Rollout(
+        positions=positions,
+        material=np.full(len(x), Material.FLUID, np.int8),
+        instance=instance,
+        clusters=np.full(len(x), -1, np.int32),
+        velocities=velocities,
+        attrs={"centre_small": drops[0].mean(0), "centre_large": drops[1].mean(0)},
+    )

@@ -1,4 +1,5 @@
 """RiceGrip: two box fingers close on an elasto-plastic cuboid and reopen; the dent stays."""
+
 from __future__ import annotations
 
 import math
@@ -6,8 +7,9 @@ import math
 import numpy as np
 from omegaconf import DictConfig
 
-from dpi.graph.hierarchy import kmeans
+from dpi.clustering import kmeans
 from dpi.io.rollouts import Rollout
+from dpi.materials import Material
 from dpi.sim.scenes.common import lattice, simulate, solver_for, solver_params, uniform
 from dpi.sim.solver import Boxes, ShapeGroups
 
@@ -26,14 +28,22 @@ def soft_clusters(x: np.ndarray, dims, spacing: float, every: int, radius: float
 PLASTIC_PARAMS = ("cluster_stiffness", "cluster_plastic_threshold", "cluster_plastic_creep")
 
 
-def add_plastic_clusters(groups: ShapeGroups, x: np.ndarray, members: np.ndarray, dims, spacing: float,
-                         sim: DictConfig, params: dict) -> None:
+def add_plastic_clusters(
+    groups: ShapeGroups, x: np.ndarray, members: np.ndarray, dims, spacing: float, sim: DictConfig, params: dict
+) -> None:
     """The overlapping soft clusters of the plastic body x[members] (lattice `dims` at `spacing`), with
     the cluster parameters `params` (cluster_stiffness, cluster_plastic_threshold, cluster_plastic_creep)."""
-    for cluster in soft_clusters(x[members], dims, spacing, int(sim.cluster_spacing),
-                                 float(sim.cluster_radius) * spacing):
-        groups.add(members[cluster], x, float(params["cluster_stiffness"]), rigid=False,
-                   threshold=float(params["cluster_plastic_threshold"]), creep=float(params["cluster_plastic_creep"]))
+    for cluster in soft_clusters(
+        x[members], dims, spacing, int(sim.cluster_spacing), float(sim.cluster_radius) * spacing
+    ):
+        groups.add(
+            members[cluster],
+            x,
+            float(params["cluster_stiffness"]),
+            rigid=False,
+            threshold=float(params["cluster_plastic_threshold"]),
+            creep=float(params["cluster_plastic_creep"]),
+        )
 
 
 def finger_poses(env: DictConfig, offset: float, angle: float, gap: float, frames: int):
@@ -42,7 +52,7 @@ def finger_poses(env: DictConfig, offset: float, angle: float, gap: float, frame
     f = env.finger
     x, z = offset * math.cos(angle), offset * math.sin(angle)
     distance = max(math.hypot(x, z), 1e-6)
-    across = np.array([z, -x]) / distance            # from the grip point to finger 0
+    across = np.array([z, -x]) / distance  # from the grip point to finger 0
     half = float(f.rest_distance) / 2
     travel = (float(f.rest_distance) - gap) / 2
     yaw = math.atan2(x, z) if abs(z) > 1e-9 else math.pi / 2
@@ -68,7 +78,7 @@ def simulate_rollout(env: DictConfig, rng: np.random.Generator, scale: float, ba
     offset, angle, gap = uniform(rng, r.grip_offset), uniform(rng, (0.0, 2 * math.pi)), uniform(rng, r.grip_gap)
     frames = int(env.frames)
     centres, quats = finger_poses(env, offset, angle, gap, frames)
-    half_extents = np.tile(np.asarray(env.finger.half_extents, float), (2, 1))
+    half_extents = shape_half_extents(env, {}, 2)
 
     def boxes_at(t: int) -> Boxes:
         return Boxes(centres[max(t, 0)], quats, half_extents)
@@ -76,9 +86,27 @@ def simulate_rollout(env: DictConfig, rng: np.random.Generator, scale: float, ba
     solver = solver_for(env, np.zeros(len(x), bool), np.zeros(len(x)), groups, scale, backend)
     positions, rest, _ = simulate(solver, x, frames, int(sim.warmup_frames), boxes_at, record_rest=True)
     clusters = kmeans(positions[0], int(env.roots)).astype(np.int32)
-    return Rollout(positions=positions, rest_positions=rest, material=np.full(len(x), 2, np.int8),
-                   instance=np.zeros(len(x), np.int32), clusters=clusters,
-                   shape_positions=centres.astype(np.float32), shape_quats=np.tile(quats, (frames, 1, 1)).astype(np.float32),
-                   shape_half_extents=half_extents.astype(np.float32),
-                   attrs={**params, "dim_x": dims[0], "dim_y": dims[1], "dim_z": dims[2], "grip_offset": offset,
-                          "grip_angle": angle, "grip_gap": gap})
+    return Rollout(
+        positions=positions,
+        rest_positions=rest,
+        material=np.full(len(x), Material.PLASTIC, np.int8),
+        instance=np.zeros(len(x), np.int32),
+        clusters=clusters,
+        shape_positions=centres.astype(np.float32),
+        shape_quats=np.tile(quats, (frames, 1, 1)).astype(np.float32),
+        shape_half_extents=half_extents.astype(np.float32),
+        attrs={
+            **params,
+            "dim_x": dims[0],
+            "dim_y": dims[1],
+            "dim_z": dims[2],
+            "grip_offset": offset,
+            "grip_angle": angle,
+            "grip_gap": gap,
+        },
+    )
+
+
+def shape_half_extents(env: DictConfig, params: dict[str, float], num_shapes: int) -> np.ndarray:
+    """Every finger's half extents (num_shapes, 3): all fingers are the same box."""
+    return np.tile(np.asarray(env.finger.half_extents, dtype=np.float64), (num_shapes, 1))

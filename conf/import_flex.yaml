@@ -1,4 +1,4 @@
-# python -m dpi.io.import_dpinet src=<a data_<Env> dir> env=<env> out=<dir>
+# python -m dpi.import_flex src=<a data_<Env> dir> env=<env> out=<dir>
 defaults:
   - env: fluidfall
   - paths: default

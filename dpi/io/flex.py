@@ -1,47 +1,34 @@
-"""Import of the original DPI-Net per-frame layout into rollout files.
+"""The original DPI-Net (FleX) per-frame layout: reading its rollouts, and converting them to rollout files.
 
-    python -m dpi.io.import_dpinet src=<a data_<Env> dir> env=<env> out=<dir>
-
-Reads `<src>/<split>/<rollout>/<frame>.h5` (layout in the reference README: the last S rows of
-`positions` are the kinematic shapes, a plastic scene stores [rest xyz, actual xyz] in 6 columns) and
-writes `<out>/<env>/<split>.h5`. Prints a JSON line last.
+The layout is `<src>/<split>/<rollout>/<frame>.h5`; each frame file holds `positions` (the last S rows
+are the kinematic shapes; a plastic scene stores [rest xyz, actual xyz] in 6 columns), `velocities`,
+`shape_quats`, `clusters` and `scene_params` (docs/format.md). The files do not store the shapes' sizes:
+the caller passes them as `ShapeExtents` (the scene scripts know their construction).
 """
+
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import h5py
-import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from dpi.entry import finish
-from dpi.errors import UserError, exit_on_user_error
+from dpi.errors import UserError
 from dpi.io.rollouts import Rollout, RolloutFile, RolloutWriter
-from dpi.scene import Material, Scene
-from dpi.sim.scenes.geometry import shake_box_walls
+from dpi.materials import Material
+from dpi.scene import Scene
 
 
 class LayoutError(UserError):
     """The source directory does not hold the original layout the env describes."""
 
 
-def _shake_box_extents(env: DictConfig, params: dict[str, float], num_shapes: int) -> np.ndarray:
-    half_extents, _ = shake_box_walls(params["box_width"], params["box_depth"], env.box.height, env.box.border)
-    return half_extents
-
-
-def _finger_extents(env: DictConfig, params: dict[str, float], num_shapes: int) -> np.ndarray:
-    return np.tile(np.asarray(env.finger.half_extents, dtype=np.float64), (num_shapes, 1))
-
-
-# The original files do not store box sizes; they follow from each scene's construction.
-SHAPE_EXTENTS: dict[str, Callable[[DictConfig, dict[str, float], int], np.ndarray]] = {
-    "fluidshake": _shake_box_extents,
-    "ricegrip": _finger_extents,
-}
+# The shapes' half extents (S, 3) of a rollout from the env config, its scene parameters and S.
+ShapeExtents = Callable[[DictConfig, dict[str, float], int], np.ndarray]
 
 
 def _read_frame(path: Path) -> dict[str, np.ndarray]:
@@ -56,8 +43,10 @@ def _frame_paths(rollout_dir: Path, frames: int) -> list[Path]:
     paths = [rollout_dir / f"{t}.h5" for t in range(frames)]
     missing = [p.name for p in paths if not p.is_file()]
     if missing:
-        raise LayoutError(f"{rollout_dir}: missing frame files {missing[:5]}{' ...' if len(missing) > 5 else ''} "
-                          f"(env.frames = {frames})")
+        raise LayoutError(
+            f"{rollout_dir}: missing frame files {missing[:5]}{' ...' if len(missing) > 5 else ''} "
+            f"(env.frames = {frames})"
+        )
     return paths
 
 
@@ -80,14 +69,16 @@ def _object_ranges(env: DictConfig, num_particles: int, where: Path) -> list[tup
     counts = list(env.original_layout.object_particles)
     known = sum(c for c in counts if c is not None)
     if counts.count(None) > 1 or (None not in counts and known != num_particles) or known > num_particles:
-        raise LayoutError(f"{where}: positions: {num_particles} particles do not split into the objects "
-                          f"{counts} of env.original_layout.object_particles")
+        raise LayoutError(
+            f"{where}: positions: {num_particles} particles do not split into the objects "
+            f"{counts} of env.original_layout.object_particles"
+        )
     counts = [num_particles - known if c is None else c for c in counts]
     starts = np.cumsum([0] + counts)
     return [(int(a), int(b)) for a, b in zip(starts[:-1], starts[1:])]
 
 
-def import_rollout(env: DictConfig, scene: Scene, rollout_dir: Path) -> Rollout:
+def import_rollout(env: DictConfig, scene: Scene, rollout_dir: Path, shape_extents: ShapeExtents | None) -> Rollout:
     """Convert one original rollout directory into a Rollout."""
     frames = [_read_frame(p) for p in _frame_paths(rollout_dir, scene.frames)]
     first = rollout_dir / "0.h5"
@@ -99,13 +90,15 @@ def import_rollout(env: DictConfig, scene: Scene, rollout_dir: Path) -> Rollout:
     for t, frame in enumerate(frames):
         got = frame.get("positions")
         if got is None or got.ndim != 2 or got.shape != (rows.shape[0], columns):
-            raise LayoutError(f"{rollout_dir / f'{t}.h5'}: positions: expected shape ({rows.shape[0]}, {columns})"
-                              f"{' as in frame 0' if t else ''}, "
-                              f"got {None if got is None else got.shape}")
+            raise LayoutError(
+                f"{rollout_dir / f'{t}.h5'}: positions: expected shape ({rows.shape[0]}, {columns})"
+                f"{' as in frame 0' if t else ''}, "
+                f"got {None if got is None else got.shape}"
+            )
     num_particles = rows.shape[0] - num_shapes
     if num_particles <= 0:
         raise LayoutError(f"{first}: positions: {rows.shape[0]} rows cannot hold {num_shapes} shapes and particles")
-    stacked = np.stack([f["positions"] for f in frames]).astype(np.float32)       # (T, N + S, C)
+    stacked = np.stack([f["positions"] for f in frames]).astype(np.float32)  # (T, N + S, C)
     particles = stacked[:, :num_particles]
     rollout = Rollout(
         positions=np.ascontiguousarray(particles[..., -3:]),
@@ -133,7 +126,9 @@ def import_rollout(env: DictConfig, scene: Scene, rollout_dir: Path) -> Rollout:
             raise LayoutError(f"{rollout_dir}: shape_quats: expected shape ({num_shapes}, 4) in every frame")
         rollout.shape_positions = np.ascontiguousarray(stacked[:, num_particles:, -3:])
         rollout.shape_quats = np.stack(quats).astype(np.float32)
-        rollout.shape_half_extents = SHAPE_EXTENTS[scene.name](env, params, num_shapes).astype(np.float32)
+        if shape_extents is None:
+            raise LayoutError(f"{rollout_dir}: env {scene.name} has {num_shapes} shapes but no rule for their sizes")
+        rollout.shape_half_extents = np.asarray(shape_extents(env, params, num_shapes)).astype(np.float32)
     rollout.attrs = {"seed": -1, "source": str(rollout_dir), **params}
     return rollout
 
@@ -141,8 +136,9 @@ def import_rollout(env: DictConfig, scene: Scene, rollout_dir: Path) -> Rollout:
 def _clusters(frame: dict[str, np.ndarray], count: int, where: Path) -> np.ndarray:
     clusters = frame.get("clusters")
     if clusters is None or clusters.size != count:
-        raise LayoutError(f"{where}: clusters: expected {count} cluster labels, got "
-                          f"{None if clusters is None else clusters.shape}")
+        raise LayoutError(
+            f"{where}: clusters: expected {count} cluster labels, got {None if clusters is None else clusters.shape}"
+        )
     return clusters.reshape(-1).astype(np.int32)
 
 
@@ -164,7 +160,9 @@ def _plan(cfg: DictConfig, src: Path) -> dict[str, list[Path]]:
             dirs = rollout_dirs(src / group["from"])
             wanted = list(group.rollouts)
             if any(not 0 <= r < len(dirs) for r in wanted):
-                raise LayoutError(f"regroup.{split}.rollouts: {wanted} outside 0..{len(dirs) - 1} of {src / group['from']}")
+                raise LayoutError(
+                    f"regroup.{split}.rollouts: {wanted} outside 0..{len(dirs) - 1} of {src / group['from']}"
+                )
             plan[split] = [dirs[r] for r in wanted]
         return plan
     splits = [s for s in cfg.splits if (src / s).is_dir()]
@@ -173,21 +171,22 @@ def _plan(cfg: DictConfig, src: Path) -> dict[str, list[Path]]:
     return {split: rollout_dirs(src / split) for split in splits}
 
 
-def run_import(cfg: DictConfig) -> dict[str, Any]:
+def run_import(cfg: DictConfig, shape_extents: ShapeExtents | None) -> dict[str, Any]:
+    """Write `<out>/<env>/<split>.h5` from `<src>`, as `cfg` (conf/import_flex.yaml) says; a JSON-able summary."""
     scene = Scene.from_config(cfg.env)
     src, out = Path(str(cfg.src)), Path(str(cfg.out))
     if not src.is_dir():
         raise LayoutError(f"src={src}: no such directory")
     plan = _plan(cfg, src)
     env_yaml = OmegaConf.to_yaml(cfg.env)
-    summary: dict[str, Any] = {"env": scene.name, "rollouts": 0, "frames": 0, "particles": {}, "shapes": 0,
-                               "files": []}
+    summary: dict[str, Any] = {"env": scene.name, "rollouts": 0, "frames": 0, "particles": {}, "shapes": 0, "files": []}
     for split, sources in plan.items():
         path = out / scene.name / f"{split}.h5"
-        with RolloutWriter(path, env=scene.name, dt=scene.dt, generator=f"flex via dpi.io.import_dpinet ({src})",
-                           config=env_yaml) as writer:
+        with RolloutWriter(
+            path, env=scene.name, dt=scene.dt, generator=f"flex via dpi.import_flex ({src})", config=env_yaml
+        ) as writer:
             for rollout_dir in tqdm(sources, desc=f"import {scene.name}/{split}", unit="rollout"):
-                rollout = import_rollout(cfg.env, scene, rollout_dir)
+                rollout = import_rollout(cfg.env, scene, rollout_dir, shape_extents)
                 writer.add(rollout)
                 _count(summary, rollout)
         with RolloutFile(path) as written:
@@ -205,13 +204,3 @@ def _count(summary: dict[str, Any], rollout: Rollout) -> None:
         n = int((rollout.material == code).sum())
         low, high = summary["particles"].get(name, (n, n))
         summary["particles"][name] = [min(low, n), max(high, n)]
-
-
-@hydra.main(config_path="../../conf", config_name="import_dpinet", version_base="1.3")
-@exit_on_user_error
-def main(cfg: DictConfig) -> None:
-    finish(cfg, run_import(cfg))
-
-
-if __name__ == "__main__":
-    main()

@@ -1,0 +1,21 @@
+# @package _global_
+# What every cpu_<env> preset shares: a 64-wide DPI-Net, 15 minutes on one thread, checkpoints chosen
+# on valid rollouts (docs/results.md).
+model:
+  particle_hidden: 64
+  relation_hidden: 64
+  effect: 64
+datamodule:
+  batch_size: 4
+task:
+  lr: 1.0e-3
+  lr_patience: 3
+  rollouts_per_validation: 1
+trainer:
+  max_epochs: 1000
+  max_time: "00:00:15:00"
+  limit_val_batches: 25
+  val_check_interval: 0.25   # four validations (with valid rollouts) per epoch
+callbacks:
+  model_checkpoint:
+    monitor: valid/rollout_mse

@@ -1,0 +1,74 @@
+"""Rollout evaluation: open-loop rollouts of a model over a split, with metrics and step times."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+from tqdm import tqdm
+
+from dpi.graph.builder import GraphBuilder
+from dpi.io.flex import import_rollout, rollout_dirs
+from dpi.io.rollouts import Rollout, RolloutSet, split_paths
+from dpi.metrics import rollout_metrics
+from dpi.rollout import StepTimer, model_device, rollout_model
+from dpi.scene import Scene
+from dpi.sim.scenes import shape_extents_of
+
+
+def evaluate_split(
+    model: torch.nn.Module,
+    builder: GraphBuilder,
+    rollouts: RolloutSet | Sequence[Rollout],
+    max_rollouts: int | None = None,
+    progress: bool = True,
+) -> dict:
+    """Open-loop rollouts of every rollout (or the first `max_rollouts`): mean and std over rollouts of
+    each metric, the per-rollout rollout MSE, and the time per step."""
+    count = len(rollouts) if max_rollouts is None else min(int(max_rollouts), len(rollouts))
+    timer = StepTimer()
+    per_rollout = []
+    for index in tqdm(range(count), desc="rollouts", unit="rollout", disable=not progress):
+        rollout = rollouts.rollout(index) if isinstance(rollouts, RolloutSet) else rollouts[index]
+        predicted = rollout_model(model, builder, rollout, builder.scene.dt, where=f"rollout {index}", timer=timer)
+        per_rollout.append(rollout_metrics(predicted.positions, rollout.positions, rollout.material))
+    result: dict = {"rollouts": count}
+    for key in per_rollout[0]:
+        values = [m[key] for m in per_rollout if key in m]
+        result[key] = float(np.mean(values))
+        result[f"{key}_std"] = float(np.std(values))
+    result["rollout_mse_per_rollout"] = [m["rollout_mse"] for m in per_rollout]
+    steps = max(timer.steps, 1)
+    result.update(
+        graph_ms_per_step=1000 * timer.graph_seconds / steps,
+        model_ms_per_step=1000 * timer.model_seconds / steps,
+        relations_per_step=timer.relations / steps,
+        threads=torch.get_num_threads(),
+        device=str(model_device(model)[0]),
+    )
+    return result
+
+
+def is_flex_layout(data: Path, split: str) -> bool:
+    """Whether `data` holds the original per-frame layout (`<split>/<rollout>/<frame>.h5`)."""
+    return (Path(data) / split / "0" / "0.h5").is_file()
+
+
+def flex_dir(reference_dir: str | Path, env: Mapping[str, Any]) -> Path:
+    """The original release's data folder of an env: `<reference_dir>/data_<Env>`."""
+    return Path(reference_dir) / f"data_{env['original_layout']['name']}"
+
+
+def load_rollouts(env: Mapping[str, Any], data: Path, split: str) -> RolloutSet | list[Rollout]:
+    """A split's rollouts: project rollout files under `data`, or the original layout converted in memory
+    (read as the env describes it, whatever hierarchy a model adds)."""
+    data = Path(data)
+    if is_flex_layout(data, split):
+        env_cfg = OmegaConf.create(OmegaConf.to_container(OmegaConf.create(dict(env)), resolve=True))
+        scene = Scene.from_config(env_cfg)
+        return [import_rollout(env_cfg, scene, d, shape_extents_of(scene.name)) for d in rollout_dirs(data / split)]
+    return RolloutSet(split_paths(data, str(env["name"]), split))

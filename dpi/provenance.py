@@ -1,0 +1,48 @@
+"""Where a measured figure comes from: the command, the date and the hardware, for docs and reports."""
+
+from __future__ import annotations
+
+import datetime
+import platform
+import re
+import sys
+from pathlib import Path
+
+import torch
+
+
+def cpu_model() -> str:
+    """The CPU's model name (from /proc/cpuinfo where there is one)."""
+    info = Path("/proc/cpuinfo")
+    if info.is_file():
+        match = re.search(r"^model name\s*:\s*(.+)$", info.read_text(), re.M)
+        if match:
+            return match.group(1).strip()
+    return platform.processor() or platform.machine()
+
+
+def hardware(threads: int | None = None) -> str:
+    """`<CPU model>, <n> threads` (torch's thread count unless given), and the GPU where one is used."""
+    text = f"{cpu_model()}, {threads if threads is not None else torch.get_num_threads()} threads"
+    if torch.cuda.is_available():
+        text += f"; GPU {torch.cuda.get_device_name(0)}"
+    return text
+
+
+def provenance(command: str | None = None, threads: int | None = None) -> str:
+    """One Markdown line: the command that made a figure, today's date and the hardware."""
+    command = command or " ".join(["python", *sys.argv])
+    return f"Made by `{command}` on {datetime.date.today().isoformat()}, {hardware(threads)}."
+
+
+def replace_section(path: Path, name: str, body: str) -> None:
+    """Put `body` between the `<!-- name:begin -->` and `<!-- name:end -->` lines of a Markdown file
+    (appended at the end when the markers are not there yet); the rest of the file is kept."""
+    begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
+    text = path.read_text() if path.exists() else ""
+    block = f"{begin}\n{body.strip()}\n{end}"
+    if begin in text and end in text:
+        text = text[: text.index(begin)] + block + text[text.index(end) + len(end) :]
+    else:
+        text = text.rstrip() + ("\n\n" if text else "") + block + "\n"
+    path.write_text(text)

@@ -1,0 +1,81 @@
+"""What several test files share: the real config tree through Hydra's compose API, tiny models and
+rollouts, and where the optional FleX reference data is."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from datamodules.rollouts import RolloutSamples
+from dpi.graph.builder import GraphBuilder
+from dpi.io.rollouts import Rollout, RolloutSet
+from dpi.io.stats import load_or_compute_stats
+from dpi.model import DPINet
+from dpi.scene import Scene
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF = ROOT / "conf"
+ENVS = ("fluidfall", "boxbath", "fluidshake", "ricegrip")
+ORIGINAL_NAMES = {"fluidfall": "FluidFall", "boxbath": "BoxBath", "fluidshake": "FluidShake", "ricegrip": "RiceGrip"}
+TINY = {"particle_hidden": 16, "relation_hidden": 16, "effect": 16}
+
+
+def reference_dir() -> Path:
+    """The original release's FleX rollouts and checkpoint (`$DPI_REFERENCE`); the tests that need them skip
+    without."""
+    return Path(os.environ.get("DPI_REFERENCE", ROOT / "data" / "flex"))
+
+
+needs_reference = pytest.mark.skipif(
+    not reference_dir().is_dir(), reason="reference FleX data not found (set DPI_REFERENCE)"
+)
+
+
+def compose_config(config_name: str, overrides: list[str], root: Path | None = None) -> DictConfig:
+    """Compose a primary config as the entry point would, with all output under `root`."""
+    extra = [f"paths.root_dir={root}"] if root is not None else []
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose(config_name, overrides=overrides + extra)
+    if root is not None:
+        with open_dict(cfg):
+            cfg.paths.output_dir = str(root / "run")
+    return cfg
+
+
+def env_of(env: str) -> dict:
+    return OmegaConf.to_container(compose_config("train", [f"env={env}"]).env, resolve=True)
+
+
+def tiny_model(env: str, data: Path, **args) -> DPINet:
+    """A 16-wide DPINet for `env` with the statistics of `data`'s train split."""
+    stats = load_or_compute_stats(RolloutSet([data / env / "train.h5"]))
+    torch.manual_seed(0)
+    cfg_env = env_of(env)
+    return DPINet(Scene.for_model(cfg_env, {"roots": cfg_env["roots"]}), stats, **{**TINY, **args})
+
+
+def samples_for(model: DPINet, data: Path, env: str) -> RolloutSamples:
+    return RolloutSamples(RolloutSet([data / env / "valid.h5"]), GraphBuilder(model.scene, **model.graph_settings))
+
+
+def make_rollout(frames=5, particles=7, shapes=2, seed=0) -> Rollout:
+    """A random rollout of a rigid object (3 particles) and a fluid, with `shapes` boxes."""
+    rng = np.random.default_rng(seed)
+    rollout = Rollout(
+        positions=rng.random((frames, particles, 3), dtype=np.float32),
+        material=np.array([1] * 3 + [0] * (particles - 3), np.int8),
+        instance=np.array([0] * 3 + [1] * (particles - 3), np.int32),
+        clusters=np.array([0, 1, 1] + [-1] * (particles - 3), np.int32),
+        attrs={"seed": seed, "viscosity": 0.5},
+    )
+    if shapes:
+        rollout.shape_positions = rng.random((frames, shapes, 3), dtype=np.float32)
+        rollout.shape_quats = np.tile(np.array([0, 0, 0, 1], np.float32), (frames, shapes, 1))
+        rollout.shape_half_extents = np.full((shapes, 3), 0.1, np.float32)
+    return rollout
