@@ -23,7 +23,8 @@ def cpu_model() -> str:
 
 def hardware(threads: int | None = None) -> str:
     """`<CPU model>, <n> threads` (torch's thread count unless given), and the GPU where one is used."""
-    text = f"{cpu_model()}, {threads if threads is not None else torch.get_num_threads()} threads"
+    count = threads if threads is not None else torch.get_num_threads()
+    text = f"{cpu_model()}, {count} thread{'' if count == 1 else 's'}"
     if torch.cuda.is_available():
         text += f"; GPU {torch.cuda.get_device_name(0)}"
     return text

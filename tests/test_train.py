@@ -41,7 +41,7 @@ def run_train(tmp_path, data, model, env, *extra):
 def test_every_model_trains_a_few_steps(model, env, simulated_data, tmp_path):
     result = run_train(tmp_path, simulated_data, model, env)
     assert result["train_steps"] == 2 and result["model"] == model and result["rollouts"] == 1
-    assert result["rollout_mse"] > 0 and result["model_ms_per_step"] > 0
+    assert 0 < result["rollout_mse"] < math.inf and result["model_ms_per_step"] > 0  # inf: a diverged rollout
     run = tmp_path / "run"
     assert (run / "checkpoints" / "last.ckpt").is_file() and (run / "checkpoints" / "best.ckpt").is_file()
     assert "train/loss" in (run / "csv" / "metrics.csv").read_text()
@@ -59,13 +59,13 @@ def test_pushforward_and_isotropic_motion_train_a_few_steps(env, simulated_data,
         "datamodule.batch_size=4",
         "trainer.limit_train_batches=4",
     )
-    assert result["train_steps"] == 4 and result["rollout_mse"] > 0
+    assert result["train_steps"] == 4 and 0 < result["rollout_mse"] < math.inf
 
 
 @pytest.mark.parametrize("env", ENVS)
 def test_constant_velocity_needs_no_training(env, simulated_data, tmp_path):
     result = run_train(tmp_path, simulated_data, "constant_velocity", env)
-    assert result["train_steps"] == 0 and result["parameters"] == 0 and result["rollout_mse"] > 0
+    assert result["train_steps"] == 0 and result["parameters"] == 0 and 0 < result["rollout_mse"] < math.inf
 
 
 def test_the_complete_graph_refuses_large_scenes(simulated_data, tmp_path):
@@ -131,7 +131,7 @@ def test_training_ends_with_the_flex_rollouts_and_evaluate_reads_them_with_the_c
         tmp_path, simulated_data, "dpi", "fluidfall", "flex_eval=true", f"reference_dir={reference_dir()}"
     )
     assert result["flex/rollouts"] == 3 and len(result["flex/rollout_mse_per_rollout"]) == 3
-    assert math.isfinite(result["flex/rollout_mse"]) and result["flex/rollout_mse"] > 0
+    assert 0 < result["flex/rollout_mse"] < math.inf
     common = [f"paths.root_dir={tmp_path}", f"reference_dir={reference_dir()}"]
     evaluated = run_cli("dpi.evaluate", f"ckpt={result['checkpoint']}", "flex=true", "max_rollouts=1", *common)
     # the same model on FleX rollout 0, normalised by its own training statistics (not FleX's stat.h5)
