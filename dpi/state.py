@@ -15,7 +15,7 @@ from typing import Protocol
 import numpy as np
 import torch
 
-from dpi.io.rollouts import step_velocities
+from dpi.io.rollouts import derive_velocities, step_velocities
 
 
 @dataclass
@@ -53,7 +53,7 @@ def read_states(frames: Frames, t: int, history: int, dt: float, plastic: bool) 
         values = frames.frames(name, max(t - h - 1, 0), t + 2)
         if t - h - 1 < 0:  # frame 0 has no predecessor: v_0 = 0
             values = np.concatenate([values[:1], values])
-        return torch.from_numpy(np.diff(values, axis=0) / dt), torch.from_numpy(values[-2:])
+        return torch.from_numpy(derive_velocities(values, dt)[1:]), torch.from_numpy(values[-2:])
 
     velocities, positions = window("positions")
     if frames.has("velocities"):

@@ -79,3 +79,17 @@ def make_rollout(frames=5, particles=7, shapes=2, seed=0) -> Rollout:
         rollout.shape_quats = np.tile(np.array([0, 0, 0, 1], np.float32), (frames, shapes, 1))
         rollout.shape_half_extents = np.full((shapes, 3), 0.1, np.float32)
     return rollout
+
+
+def write_flex_layout(rollouts: list[Rollout], folder: Path, dt: float, split: str = "valid") -> Path:
+    """Fluid rollouts written in the original release's per-frame layout (`<folder>/<split>/<r>/<t>.h5`)."""
+    import h5py
+
+    for index, rollout in enumerate(rollouts):
+        rollout_dir = folder / split / str(index)
+        rollout_dir.mkdir(parents=True)
+        velocities = rollout.particle_velocities(dt)
+        for t in range(rollout.num_frames):
+            with h5py.File(rollout_dir / f"{t}.h5", "w") as f:
+                f["positions"], f["velocities"] = rollout.positions[t], velocities[t]
+    return folder

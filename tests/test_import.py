@@ -1,5 +1,4 @@
 import json
-import shutil
 import subprocess
 import sys
 
@@ -8,7 +7,7 @@ import numpy as np
 import pytest
 
 from dpi.io.rollouts import RolloutFile
-from tests.helpers import ORIGINAL_NAMES, ROOT, needs_reference, reference_dir
+from tests.helpers import ORIGINAL_NAMES, ROOT, needs_reference, reference_dir, write_flex_layout
 
 
 def frame(env, rollout, t):
@@ -107,14 +106,46 @@ def test_every_env_imports_through_the_cli_and_validates(env, tmp_path):
     assert len(metrics) == 1 and json.loads(metrics[0].read_text()) == summary
 
 
-def broken_copy(tmp_path, edit):
-    src = tmp_path / "data_FluidFall"
-    shutil.copytree(reference_dir() / "data_FluidFall", src)
+def simulated_layout(tmp_path, simulated_data):
+    """Simulated FluidFall rollouts (189 particles, 121 frames, as FleX's) in the original layout."""
+    with (
+        RolloutFile(simulated_data / "fluidfall" / "train.h5") as f,
+        RolloutFile(simulated_data / "fluidfall" / "valid.h5") as g,
+    ):
+        rollouts = [*f, *g]
+    return write_flex_layout(rollouts, tmp_path / "data_FluidFall", 1 / 60), rollouts
+
+
+def test_a_simulated_rollout_in_the_original_layout_imports_unchanged(tmp_path, simulated_data):
+    src, rollouts = simulated_layout(tmp_path, simulated_data)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "dpi.import_flex",
+            f"src={src}",
+            "env=fluidfall",
+            f"out={tmp_path / 'data'}",
+            f"paths.root_dir={tmp_path}",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert json.loads(result.stdout.strip().splitlines()[-1])["rollouts"] == len(rollouts)
+    with RolloutFile(tmp_path / "data" / "fluidfall" / "valid.h5") as f:
+        for original, imported in zip(rollouts, f):
+            np.testing.assert_array_equal(imported.positions, original.positions)
+            np.testing.assert_array_equal(imported.instance, np.repeat([0, 1], [64, 125]))
+
+
+def broken_copy(tmp_path, simulated_data, edit):
+    src, _ = simulated_layout(tmp_path, simulated_data)
     edit(src / "valid")
     return src
 
 
-@needs_reference
 @pytest.mark.parametrize(
     "edit, message",
     [
@@ -134,8 +165,8 @@ def broken_copy(tmp_path, edit):
         (lambda v: (v / "0" / "9.h5").write_bytes(b"not hdf5"), "valid/0/9.h5: unreadable frame file"),
     ],
 )
-def test_bad_original_layout_fails_with_one_line(tmp_path, edit, message):
-    src = broken_copy(tmp_path, edit)
+def test_bad_original_layout_fails_with_one_line(tmp_path, simulated_data, edit, message):
+    src = broken_copy(tmp_path, simulated_data, edit)
     result = subprocess.run(
         [
             sys.executable,
