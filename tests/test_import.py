@@ -76,21 +76,8 @@ def test_ricegrip_keeps_rest_positions_clusters_and_parameters(imported_data):
 @pytest.mark.parametrize("env", ["fluidfall", "boxbath", "fluidshake", "ricegrip"])
 def test_every_env_imports_through_the_cli_and_validates(env, tmp_path):
     src = reference_dir() / f"data_{ORIGINAL_NAMES[env]}"
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "dpi.import_flex",
-            f"src={src}",
-            f"env={env}",
-            f"out={tmp_path / 'data'}",
-            f"paths.root_dir={tmp_path}",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=True,
-    )
+    result = import_cli(src, env, tmp_path)
+    result.check_returncode()
     summary = json.loads(result.stdout.strip().splitlines()[-1])
     assert summary["rollouts"] == 3 and summary["env"] == env
     assert summary["shapes"] == {"fluidfall": 0, "boxbath": 0, "fluidshake": 5, "ricegrip": 2}[env]
@@ -106,6 +93,12 @@ def test_every_env_imports_through_the_cli_and_validates(env, tmp_path):
     assert len(metrics) == 1 and json.loads(metrics[0].read_text()) == summary
 
 
+def import_cli(src, env, tmp_path) -> subprocess.CompletedProcess:
+    """`python -m dpi.import_flex` of `src` into `<tmp_path>/data`."""
+    command = ["dpi.import_flex", f"src={src}", f"env={env}", f"out={tmp_path / 'data'}", f"paths.root_dir={tmp_path}"]
+    return subprocess.run([sys.executable, "-m", *command], cwd=ROOT, capture_output=True, text=True)
+
+
 def simulated_layout(tmp_path, simulated_data):
     """Simulated FluidFall rollouts (189 particles, 121 frames, as FleX's) in the original layout."""
     with (
@@ -118,21 +111,8 @@ def simulated_layout(tmp_path, simulated_data):
 
 def test_a_simulated_rollout_in_the_original_layout_imports_unchanged(tmp_path, simulated_data):
     src, rollouts = simulated_layout(tmp_path, simulated_data)
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "dpi.import_flex",
-            f"src={src}",
-            "env=fluidfall",
-            f"out={tmp_path / 'data'}",
-            f"paths.root_dir={tmp_path}",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=True,
-    )
+    result = import_cli(src, "fluidfall", tmp_path)
+    result.check_returncode()
     assert json.loads(result.stdout.strip().splitlines()[-1])["rollouts"] == len(rollouts)
     with RolloutFile(tmp_path / "data" / "fluidfall" / "valid.h5") as f:
         for original, imported in zip(rollouts, f):
@@ -167,20 +147,7 @@ def broken_copy(tmp_path, simulated_data, edit):
 )
 def test_bad_original_layout_fails_with_one_line(tmp_path, simulated_data, edit, message):
     src = broken_copy(tmp_path, simulated_data, edit)
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "dpi.import_flex",
-            f"src={src}",
-            "env=fluidfall",
-            f"out={tmp_path / 'data'}",
-            f"paths.root_dir={tmp_path}",
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-    )
+    result = import_cli(src, "fluidfall", tmp_path)
     assert result.returncode == 2
     lines = [line for line in result.stderr.splitlines() if line.startswith("error:")]
     assert len(lines) == 1 and message in lines[0], result.stderr
