@@ -23,9 +23,12 @@ def run_row(run: Path) -> tuple[dict, str]:
     """One run's figures and the command that made it."""
     metrics = json.loads((run / "metrics.json").read_text())
     overrides = yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text()) or []
-    data_dir = OmegaConf.select(OmegaConf.load(run / ".hydra" / "config.yaml"), "paths.data_dir")
-    train = RolloutSet(split_paths(data_dir, metrics["env"], "train"))
+    config = OmegaConf.load(run / ".hydra" / "config.yaml")
+    train = RolloutSet(split_paths(OmegaConf.select(config, "paths.data_dir"), metrics["env"], "train"))
     shown = [o for o in overrides if not o.startswith(("paths.", "hydra."))]
+    max_time = OmegaConf.select(config, "trainer.max_time")
+    if max_time and not any(o.startswith("trainer.max_time=") for o in shown):
+        shown.append(f"trainer.max_time={max_time}")  # presets change; the run's own limit stays true
     row = {
         "env": metrics["env"],
         "model": metrics["model"],
