@@ -34,10 +34,10 @@ class FrameState:
 class Frames(Protocol):
     """Frame access of one rollout: a `Rollout` in memory or a rollout of a file (`RolloutFile.view`)."""
 
-    num_frames: int
-
     def frames(self, name: str, start: int, stop: int) -> np.ndarray:
-        """Frames start..stop-1 of a per-frame field. Shapes: -> (stop - start, ...)."""
+        """Frames start..stop-1 of a per-frame field, fewer where the rollout ends before `stop`.
+
+        Shapes: -> (min(stop, T) - start, ...)."""
 
     def has(self, name: str) -> bool:
         """Whether the rollout stores the field."""
@@ -59,7 +59,7 @@ def read_states(frames: Frames, t: int, history: int, dt: float, plastic: bool) 
     if frames.has("velocities"):
         velocities = torch.from_numpy(frames.frames("velocities", t - h, t + 2))
     rest = window("rest_positions") if plastic else None
-    shapes = [shape_state(frames, t + k, history, dt) for k in (0, 1)]
+    shapes = _shape_states(frames, t, history, dt, count=2)
 
     def state(k: int) -> FrameState:
         return FrameState(
@@ -81,18 +81,31 @@ def shape_state(frames: Frames, t: int, history: int, dt: float) -> FrameState:
     The shapes' motion over steps t-H .. t needs frame t + 1; at the last frame it repeats the motion
     over the step before (`step_velocities`).
     """
+    return _shape_states(frames, t, history, dt, count=1)[0]
+
+
+def _shape_states(frames: Frames, t: int, history: int, dt: float, count: int) -> list[FrameState]:
+    """`shape_state` of frames t .. t+count-1, from one read of each field."""
     if not frames.has("shape_positions"):
-        return FrameState(None, None, torch.zeros(0, 3), torch.zeros(0, history + 1, 3), torch.zeros(0, 4))
-    stop = min(t + 2, frames.num_frames)
-    positions = frames.frames("shape_positions", t - history, stop)
-    motion = step_velocities(positions, dt)[: history + 1]
-    return FrameState(
-        None,
-        None,
-        shape_positions=torch.from_numpy(positions[history]),
-        shape_velocities=torch.from_numpy(motion).transpose(0, 1),
-        shape_quats=torch.from_numpy(frames.frames("shape_quats", t, t + 1)[0]),
-    )
+        empty = FrameState(None, None, torch.zeros(0, 3), torch.zeros(0, history + 1, 3), torch.zeros(0, 4))
+        return [empty] * count
+    # From one frame earlier where there is one, so that a window cut short by the rollout's end
+    # still repeats a real step (as step_velocities over the whole rollout does).
+    before = min(t - history, 1)
+    window = frames.frames("shape_positions", t - history - before, t + count + 1)
+    positions = window[before:]
+    motion = torch.from_numpy(step_velocities(window, dt)[before:])
+    quats = torch.from_numpy(frames.frames("shape_quats", t, t + count))
+    return [
+        FrameState(
+            None,
+            None,
+            shape_positions=torch.from_numpy(positions[history + k]),
+            shape_velocities=motion[k : k + history + 1].transpose(0, 1),
+            shape_quats=quats[k],
+        )
+        for k in range(count)
+    ]
 
 
 def advance(

@@ -200,7 +200,7 @@ def _count(summary: dict[str, Any], rollout: Rollout) -> None:
     summary["frames"] += rollout.num_frames
     summary["shapes"] = rollout.num_shapes
     for code in np.unique(rollout.material):
-        name = Material(int(code)).name.lower()
+        name = Material(int(code)).label
         n = int((rollout.material == code).sum())
         low, high = summary["particles"].get(name, (n, n))
         summary["particles"][name] = [min(low, n), max(high, n)]

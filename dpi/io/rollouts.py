@@ -331,7 +331,6 @@ class StoredRollout:
 
     def __init__(self, file: RolloutFile, index: int):
         self.file, self.index = file, index
-        self.num_frames = file.num_frames(index)
 
     def frames(self, name: str, start: int, stop: int) -> np.ndarray:
         return self.file.frames(self.index, name, start, stop)
