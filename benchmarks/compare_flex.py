@@ -9,9 +9,10 @@ scenes; `fresh` draws new scenes (seeds 1..R, `--rollouts R`) from the env's ran
 For our rollouts and the reference FleX rollouts it prints, side by side: median
 nearest-neighbour spacing (first and last frame), mean neighbours within 0.08 m (last frame), each
 object's centre-of-mass height and horizontal travel over the rollout, the final spread (std of the
-positions, per axis) and, for scenes with fingers, particles within 0.15 m of a finger at the
-closest grip. Our/FleX ratios outside 0.75..1.25 are marked. With `--out` the tables, a summary line
-and the command, date and hardware replace the `compare_flex:<mode>` section of that Markdown file.
+positions, per axis), the first shape's mean speed and, for scenes with fingers, particles within
+0.15 m of a finger at the closest grip. Our/FleX ratios outside 0.75..1.25 are marked. With `--out`
+the tables, a summary line and the command, date and hardware replace the `compare_flex:<mode>`
+section of that Markdown file.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from dpi.sim.scenes import SCENES, shape_extents_of
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
-def figures(rollout) -> dict[str, float]:
+def figures(rollout, dt: float) -> dict[str, float]:
     p = rollout.positions.astype(np.float64)
     first, last = p[0], p[-1]
     out = {}
@@ -48,6 +49,9 @@ def figures(rollout) -> dict[str, float]:
         out[f"object{obj}_travel_xz"] = float(np.linalg.norm(com[-1, [0, 2]] - com[0, [0, 2]]))
     for axis, name in enumerate("xyz"):
         out[f"spread_{name}_last"] = float(last[:, axis].std())
+    if rollout.num_shapes:  # how fast the kinematic shapes move (FluidShake's box, RiceGrip's fingers)
+        speed = np.linalg.norm(np.diff(rollout.shape_positions[:, 0], axis=0), axis=1) / dt
+        out["shape_speed_mean"] = float(speed.mean())
     if rollout.num_shapes == 2:
         import torch
 
@@ -63,8 +67,8 @@ def figures(rollout) -> dict[str, float]:
     return out
 
 
-def mean_figures(rollouts) -> dict[str, float]:
-    table = [figures(r) for r in rollouts]
+def mean_figures(rollouts, dt: float) -> dict[str, float]:
+    table = [figures(r, dt) for r in rollouts]
     return {k: float(np.mean([t[k] for t in table if k in t])) for k in table[0]}
 
 
@@ -98,12 +102,12 @@ def main() -> None:
         scene = Scene.from_config(cfg.env)
         source = Path(args.reference) / f"data_{cfg.env.original_layout.name}" / "valid"
         recorded = [import_rollout(cfg.env, scene, d, shape_extents_of(env)) for d in rollout_dirs(source)]
-        flex = mean_figures(recorded)
+        flex = mean_figures(recorded, scene.dt)
         if args.mode == "replay":
-            ours = mean_figures([replay(cfg.env, r) for r in recorded])
+            ours = mean_figures([replay(cfg.env, r) for r in recorded], scene.dt)
         else:
             draws = [np.random.default_rng(seed + 1) for seed in range(args.rollouts)]
-            ours = mean_figures([SCENES[env].simulate_rollout(cfg.env, rng, 1.0, "numba") for rng in draws])
+            ours = mean_figures([SCENES[env].simulate_rollout(cfg.env, rng, 1.0, "numba") for rng in draws], scene.dt)
         table, close = env_table(env, args.mode, ours, flex)
         tables.append(table)
         within, total = within + close, total + len(flex)

@@ -10,11 +10,14 @@ defaults:
   - callbacks: default
   - paths: default
   - hydra: default
+  - recipe: ${env}
   - experiment: null
   - debug: null
 
 seed: 0
+ckpt_path: null              # a checkpoint to resume from (<run dir>/checkpoints/last.ckpt or interrupted.ckpt)
 threads: 1                   # torch CPU threads; one thread per process is the robust choice on few cores
+select_on: valid/loss        # the metric that picks the best checkpoint (callbacks.model_checkpoint)
 eval_rollouts: null          # valid rollouts in the final evaluation (null: all)
 # Where <data_dir>/<env> has no rollout files yet, dpi.train makes them first: `simulate` runs the
 # simulator for `bootstrap_rollouts` rollouts; `reference` imports the original FleX rollouts in

@@ -7,7 +7,7 @@ from typing import Any
 
 import lightning.pytorch as pl
 import torch
-from torch.utils.data import Dataset
+from torch.utils.data import Dataset, Sampler
 from torch_geometric.loader import DataLoader
 
 from dpi.errors import RolloutFileError
@@ -71,6 +71,33 @@ class RolloutSamples(Dataset):
         return read_states(self.frames(rollout), t, self.history, self.rollouts.dt, self.builder.scene.has_plastic)
 
 
+class EpochShuffle(Sampler[int]):
+    """A shuffled order per epoch that depends only on (seed, epoch), so a run resumed from a checkpoint
+    at an epoch's end sees the batches the uninterrupted run saw. Lightning calls `set_epoch`.
+
+    The orders are those of a DataLoader shuffling with a generator seeded with `seed`: per epoch it
+    draws its workers' base seed (once in all with persistent workers) and two permutations."""
+
+    def __init__(self, size: int, seed: int, persistent_workers: bool):
+        self.size, self.seed, self.persistent_workers = size, seed, persistent_workers
+        self.epoch = 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = int(epoch)
+
+    def __len__(self) -> int:
+        return self.size
+
+    def __iter__(self):
+        generator = torch.Generator().manual_seed(self.seed)
+        for epoch in range(self.epoch + 1):
+            if epoch == 0 or not self.persistent_workers:
+                torch.empty((), dtype=torch.int64).random_(generator=generator)
+            order = torch.randperm(self.size, generator=generator)
+            torch.randperm(self.size, generator=generator)  # RandomSampler's draw for a remainder (of none)
+        return iter(order.tolist())
+
+
 class RolloutDataModule(pl.LightningDataModule):
     """Train and valid splits of `<data_dir>/<env>/` as batches of ParticleGraphs.
 
@@ -120,14 +147,15 @@ class RolloutDataModule(pl.LightningDataModule):
         self.datasets = {split: RolloutSamples(r, self.builder) for split, r in self.rollouts.items()}
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
-        generator = torch.Generator().manual_seed(self.seed)
+        persistent = self.num_workers > 0
+        dataset = self.datasets[split]
         return DataLoader(
-            self.datasets[split],
+            dataset,
             batch_size=self.batch_size,
-            shuffle=shuffle,
+            sampler=EpochShuffle(len(dataset), self.seed, persistent) if shuffle else None,
             num_workers=self.num_workers,
-            persistent_workers=self.num_workers > 0,
-            generator=generator,
+            persistent_workers=persistent,
+            generator=torch.Generator().manual_seed(self.seed),
         )
 
     def train_dataloader(self) -> DataLoader:

@@ -7,6 +7,7 @@ Prints the metrics JSON (also in <run dir>/metrics.json) as its last line.
 
 from __future__ import annotations
 
+import signal
 import time
 from pathlib import Path
 
@@ -14,6 +15,8 @@ import hydra
 import lightning.pytorch as pl
 import torch
 from hydra.utils import instantiate
+from lightning.pytorch.callbacks import LearningRateMonitor, OnExceptionCheckpoint
+from lightning.pytorch.utilities.exceptions import SIGTERMException
 from omegaconf import DictConfig, OmegaConf
 
 from dpi.entry import finish, output_dir
@@ -25,6 +28,7 @@ from dpi.io.stats import load_or_compute_stats
 from dpi.scene import Scene
 from dpi.sim.generation import generate
 from dpi.sim.scenes import shape_extents_of
+from tasks.selection import StableCheckpoint
 
 GENERATE_CONFIG = Path(__file__).resolve().parents[1] / "conf" / "generate.yaml"
 
@@ -92,11 +96,14 @@ def train(cfg: DictConfig) -> dict:
     datamodule = instantiate(cfg.datamodule, _partial_=True)(scene=scene, graph_settings=task.model.graph_settings)
     datamodule.setup("fit")
     loggers = _children(cfg.get("logger"))
-    trainer = instantiate(cfg.trainer, logger=loggers or False, callbacks=_children(cfg.get("callbacks")))
+    callbacks = _children(cfg.get("callbacks"))
+    if not loggers:  # logger=none: nothing to log the learning rate to
+        callbacks = [c for c in callbacks if not isinstance(c, LearningRateMonitor)]
+    trainer = instantiate(cfg.trainer, logger=loggers or False, callbacks=callbacks)
     started = time.perf_counter()
     learns = any(p.requires_grad for p in task.parameters())
     if learns:
-        trainer.fit(task, datamodule=datamodule)
+        _fit(trainer, task, datamodule, cfg.get("ckpt_path"))
     seconds = time.perf_counter() - started
     checkpoint = _best_checkpoint(trainer) if learns else None
     if checkpoint is not None:
@@ -111,10 +118,24 @@ def train(cfg: DictConfig) -> dict:
         train_seconds=round(seconds, 1),
         train_steps=int(trainer.global_step),
         checkpoint=None if checkpoint is None else str(checkpoint),
+        checkpoint_stable=_checkpoint_stable(trainer) if learns else None,
         parameters=sum(p.numel() for p in task.parameters()),
     )
     _close_loggers(loggers)
     return result
+
+
+def _fit(trainer: pl.Trainer, task: pl.LightningModule, datamodule, ckpt_path: str | None) -> None:
+    """trainer.fit, resumed from `ckpt_path` (optimiser, schedule, step and random state) when given."""
+    if ckpt_path is not None and not Path(str(ckpt_path)).is_file():
+        raise UserError(f"ckpt_path: no checkpoint file at {ckpt_path}")
+    try:
+        trainer.fit(task, datamodule=datamodule, ckpt_path=None if ckpt_path is None else str(ckpt_path))
+    except SIGTERMException:
+        saved = [c.ckpt_path for c in trainer.callbacks if isinstance(c, OnExceptionCheckpoint)]
+        where = f"; resume with ckpt_path={saved[0]}" if saved else " (callbacks.interrupted is off: nothing saved)"
+        print(f"stopped by SIGTERM at step {trainer.global_step}{where}", flush=True)
+        raise SystemExit(128 + signal.SIGTERM) from None
 
 
 def _flex_metrics(cfg: DictConfig, model: torch.nn.Module, builder) -> dict:
@@ -130,11 +151,15 @@ def _flex_metrics(cfg: DictConfig, model: torch.nn.Module, builder) -> dict:
 
 
 def _best_checkpoint(trainer: pl.Trainer) -> Path | None:
-    callback = trainer.checkpoint_callback
-    if callback is None:
-        return None
-    best = callback.best_model_path or callback.last_model_path
-    return Path(best) if best else None
+    """best.ckpt; where nothing scored (no `select_on` value yet), the latest checkpoint."""
+    paths = [c.best_model_path for c in trainer.callbacks if getattr(c, "best_model_path", "")]
+    return Path(paths[0]) if paths else None
+
+
+def _checkpoint_stable(trainer: pl.Trainer) -> bool | None:
+    """Whether best.ckpt's neighbouring validations stayed close (tasks.selection), where that is judged."""
+    judged = [c.stable_found for c in trainer.callbacks if isinstance(c, StableCheckpoint)]
+    return judged[0] if judged else None
 
 
 def _close_loggers(loggers: list) -> None:

@@ -134,6 +134,16 @@ class DynamicsTask(pl.LightningModule):
         )
         self.log("valid/rollout_mse", result["rollout_mse"], prog_bar=True)
 
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        # Lightning keeps the optimiser, schedule and loops; torch's random state (input noise, pushforward
+        # steps: training draws from nothing else) is kept here, so a resumed run draws what the
+        # uninterrupted one would.
+        checkpoint["torch_random_state"] = torch.get_rng_state()
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        if "torch_random_state" in checkpoint:
+            torch.set_rng_state(checkpoint["torch_random_state"])
+
     def configure_optimizers(self) -> dict[str, Any]:
         optimizer = torch.optim.Adam(self.parameters(), lr=self.hparams.lr, betas=(0.9, 0.999))
         scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(

@@ -29,10 +29,19 @@ def test_scenes_model_only_what_they_need(tmp_path):
     assert scenes["ricegrip"].has_plastic and scenes["ricegrip"].history == 3 and scenes["ricegrip"].roots == 30
 
 
-def test_an_experiment_overrides_the_primary_config(tmp_path):
-    cfg = compose_config("train", ["experiment=cpu_fluidshake"], tmp_path)
-    assert cfg.threads == 2 and cfg.trainer.max_time == "00:00:20:00" and cfg.task.velocity_noise == 0.03
-    assert compose_config("train", ["experiment=cpu_fluidshake", "threads=1"], tmp_path).threads == 1
+def test_the_env_picks_its_cpu_recipe_and_the_paper_preset_drops_it(tmp_path):
+    typed = compose_config("train", ["env=ricegrip"], tmp_path)
+    assert typed.model.particle_hidden == 64 and typed.task.velocity_noise == 0.02 and typed.task.pushforward == 3
+    assert typed.trainer.max_time == "00:00:15:00" and typed.bootstrap_rollouts == 60
+    named = compose_config("train", ["experiment=cpu_fluidshake"], tmp_path)
+    assert named.env.name == "fluidshake" and named.task.velocity_noise == 0.03
+    assert named.trainer.max_time == "00:00:30:00"  # the fluidshake recipe, not the default env's
+    assert compose_config("train", ["env=fluidfall"], tmp_path).bootstrap_rollouts == 200
+    paper = compose_config("train", ["experiment=paper_ricegrip"], tmp_path)
+    assert paper.model.particle_hidden == 200 and paper.model.relation_hidden == 300
+    assert paper.task.velocity_noise == 0.0 and paper.task.pushforward == 0 and paper.task.lr == 1e-4
+    assert paper.trainer.get("max_time") is None and paper.trainer.max_epochs == 19
+    assert compose_config("train", ["env=ricegrip", "task.velocity_noise=0.05"], tmp_path).task.velocity_noise == 0.05
 
 
 def scene_of_model(*overrides) -> Scene:

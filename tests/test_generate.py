@@ -1,6 +1,9 @@
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -73,6 +76,32 @@ def test_an_interrupted_run_keeps_finished_rollouts_and_redoes_the_rest(tmp_path
     for split in ("train", "valid"):
         got = [r.positions for r in RolloutFile(tmp_path / "data" / "fluidfall" / f"{split}.h5")]
         assert all(np.array_equal(a, b) for a, b in zip(got, reference[split])) and len(got) == len(reference[split])
+
+
+def test_generation_killed_at_a_random_moment_and_run_again_writes_the_same_bytes(tmp_path):
+    args = ["env=fluidfall", "generate.n_rollouts=8", "generate.workers=2", "seed=3"]
+    run_cli(tmp_path, *args, f"paths.data_dir={tmp_path / 'whole'}")
+    killed_dir = tmp_path / "killed"
+    parts = killed_dir / "fluidfall" / ".parts"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "dpi.generate", f"paths.root_dir={tmp_path}", *args, f"paths.data_dir={killed_dir}"],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,  # its workers too are killed, as a job's are
+    )
+    while process.poll() is None and len(list(parts.glob("*.h5"))) < 2:
+        time.sleep(0.01)
+    time.sleep(np.random.default_rng().uniform(0.0, 0.3))  # somewhere in the rollouts that follow
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    done = len(list(parts.glob("*.h5")))
+    assert process.returncode == -signal.SIGKILL and 2 <= done < 8, "the run finished before it was killed"
+    rerun = run_cli(tmp_path, *args, f"paths.data_dir={killed_dir}")
+    assert rerun["simulated"] == 8 - done  # what was finished is not computed again
+    for split in ("train", "valid"):
+        whole = (tmp_path / "whole" / "fluidfall" / f"{split}.h5").read_bytes()
+        assert (killed_dir / "fluidfall" / f"{split}.h5").read_bytes() == whole
 
 
 def test_shards_together_are_the_whole_split(tmp_path):

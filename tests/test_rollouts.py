@@ -108,6 +108,16 @@ def test_truncated_file_fails_with_one_line(tmp_path):
     assert len(lines) == 1 and str(path) in lines[0] and "truncated" in lines[0]
 
 
+def test_a_file_of_another_format_version_is_refused_before_reading(tmp_path):
+    path = tmp_path / "train.h5"
+    write(path, [make_rollout(seed=0)])
+    with h5py.File(path, "r+") as f:
+        f.attrs["format_version"] = 2
+    with pytest.raises(RolloutFileError) as error:
+        RolloutFile(path)
+    assert str(error.value) == f"{path}: attribute format_version: expected 1, got 2"
+
+
 def test_missing_file_names_it(tmp_path):
     with pytest.raises(RolloutFileError, match="no such rollout file"):
         RolloutFile(tmp_path / "nope.h5")

@@ -16,6 +16,7 @@ FAST = [
     "trainer.limit_train_batches=2",
     "trainer.limit_val_batches=1",
     "task.rollouts_per_validation=0",
+    "select_on=valid/loss",  # no valid rollouts to select on
     "eval_rollouts=1",
     "flex_eval=false",
 ]

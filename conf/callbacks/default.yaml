@@ -1,10 +1,19 @@
-model_checkpoint:
+model_checkpoint:            # best.ckpt: the validation that scored best on `select_on`, its neighbours not diverged
+  _target_: tasks.selection.StableCheckpoint
+  dirpath: ${paths.output_dir}/checkpoints
+  monitor: ${select_on}
+  divergence: 10.0           # a neighbour above 10x its value (or not finite) rules a validation out
+latest_checkpoint:           # last.ckpt: every validation's state, to resume from (ckpt_path=)
   _target_: lightning.pytorch.callbacks.ModelCheckpoint
   dirpath: ${paths.output_dir}/checkpoints
-  filename: best
-  monitor: valid/loss
-  mode: min
-  save_last: true
+  filename: last
+  monitor: null
+  save_top_k: 1
+  enable_version_counter: false
 learning_rate_monitor:
   _target_: lightning.pytorch.callbacks.LearningRateMonitor
   logging_interval: epoch
+interrupted:                 # SIGTERM, Ctrl-C or an error: the state at that step, to resume from
+  _target_: lightning.pytorch.callbacks.OnExceptionCheckpoint
+  dirpath: ${paths.output_dir}/checkpoints
+  filename: interrupted

@@ -24,7 +24,7 @@ simulator:
   collision_margin: 0.01     # FleX's fluid and cube rest 1 cm above the floor
   solid_mass: 0.15           # FleX's cube floats with a quarter of it submerged: light cube particles
   iterations: 4
-  viscosity: 0.01
+  viscosity: 0.02           # the cube rides the wave as far as FleX's (compare_flex: travel)
   friction: 0.0              # the wave runs along the floor and up the far wall unhindered, as FleX's
   warmup_frames: 0
 original_layout:

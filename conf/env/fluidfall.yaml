@@ -16,8 +16,11 @@ boundary: {lower: [null, 0.0, null], upper: [null, null, null]}
 # Sampling ranges. The release gives none for the drops; these are the paper's particle counts and the
 # ranges read off the reference FleX rollouts' first frames.
 randomization:
-  small_drop: {cube: 4, centre_low: [0.20, 0.15, 0.10], centre_high: [0.30, 0.70, 0.25]}
-  large_drop: {cube: 5, centre_low: [0.28, 0.15, 0.15], centre_high: [0.33, 0.70, 0.25]}
+  small_drop: {cube: 4, centre_low: [0.20, 0.0, 0.10], centre_high: [0.30, 0.0, 0.25]}
+  large_drop: {cube: 5, centre_low: [0.28, 0.0, 0.15], centre_high: [0.33, 0.0, 0.25]}
+  # Centre heights: in every FleX rollout one drop starts low and the other high (either one), so
+  # the second lands on the first's puddle (compare_flex: the puddle's height and spread).
+  heights: {low: [0.17, 0.22], high: [0.60, 0.70]}
   spacing: 0.03              # metres between particles of a drop when emitted (FleX's frame 0: 0.0303)
 # Simulator settings (dpi.generate): FleX-like position-based fluids. FleX's drops fall at a nearly
 # constant 0.45-0.6 m/s (read off the reference rollouts), so its scene damps velocities: damping 20/s
@@ -25,14 +28,14 @@ randomization:
 # every FluidFall figure of benchmarks/compare_flex.py (replay) is within 25% of FleX.
 simulator:
   spacing: 0.0275            # contact distance between particles
-  iterations: 6
-  fluid_spacing: 0.033       # the fluid's rest distance (density): FleX's neighbour counts
+  iterations: 8              # the second drop stays a layer on the first (compare_flex: spread_y)
+  fluid_spacing: 0.031       # the fluid's rest distance (density): FleX's neighbour counts and spacing
   viscosity: 0.2             # XSPH: the paper's drops are viscous
   cohesion: 0.0
   damping: 20.0              # 1/s
   friction: 1.0              # the drops stick where they land (FleX's centre-of-mass travel)
   collision_margin: 0.01     # FleX's lowest particles sit on the floor
-  warmup_frames: 5           # simulated before frame 0 (as the release did), so frame 0 already moves
+  warmup_frames: 2           # simulated before frame 0, so frame 0 already moves; more expand the drops
 # How the original per-frame layout stores this scene (for dpi.io.import_dpinet).
 original_layout:
   name: FluidFall                # the original release's env name (data_FluidFall)

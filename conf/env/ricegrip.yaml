@@ -1,7 +1,7 @@
 # RiceGrip: two box fingers grip an elasto-plastic cuboid and reopen; the dent persists.
 name: ricegrip
 dt: 0.016666666666666666
-frames: 41                   # frames per grip; three grips per object in the original release
+frames: 41                   # frames per grip (randomization.grips_per_object grips per rollout)
 neighbor_radius: 0.08
 history: 3                   # the original model sees 3 past velocities of rest and actual positions
 roots: 30
@@ -21,13 +21,15 @@ finger: {half_extents: [0.15, 0.8, 0.15], height: 0.6, rest_distance: 1.8}
 randomization:
   dims: [8, 10]              # cuboid sides in particles (x, y, z each)
   spacing: 0.1
+  jitter: 0.35               # lattice points moved by up to this fraction of the spacing per axis: FleX samples
+                             # a mesh, its nearest neighbours 0.07-0.10 m apart (compare_flex: spacing, neighbours)
   cluster_stiffness: [0.3, 0.7]
   cluster_plastic_threshold: [1.0e-5, 5.0e-4]
   cluster_plastic_creep: [0.1, 0.3]
   grip_offset: [0.0, 0.5]    # metres from the origin in the horizontal plane, at a uniform angle
   grip_gap: [0.7, 1.0]       # finger distance at the closest point
   grip_rate: 5.0             # the fingers follow sin(grip_rate * t)
-  grips_per_object: 3
+  grips_per_object: 1         # consecutive grips of one object per rollout (frames each; the release: 3)
 simulator:
   spacing: 0.1               # cuboid particle spacing (sides of 8-10 particles, 0.1 m apart)
   iterations: 8              # stiff enough clusters that the cuboid does not sag (FleX comparison)

@@ -1,12 +1,4 @@
 # @package _global_
-# BoxBath on a CPU (base/cpu.yaml): what holds its rollouts (docs/results.md).
+# boxbath with its CPU recipe (recipe/boxbath.yaml): the same as `env=boxbath`, named for sweeps that build on it.
 defaults:
-  - base/cpu
   - override /env: boxbath
-
-model:
-  motion_scale: isotropic    # one velocity scale for all axes
-task:
-  rollouts_per_validation: 2 # the checkpoint is chosen on these: one rollout picks by luck
-  velocity_noise: 0.03       # m/s random-walk input noise: without it the rollouts drifted
-  pushforward: 3             # train on up to 3 steps of its own predictions: the fluid no longer drifts off

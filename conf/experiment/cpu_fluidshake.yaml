@@ -1,17 +1,4 @@
 # @package _global_
-# FluidShake on a CPU (base/cpu.yaml), 20 minutes on both cores (the most the CPU presets take). What
-# holds its rollouts (docs/results.md): one velocity scale for all axes (the fluid barely moves along
-# z) and training on its own predictions of up to 3 steps.
+# fluidshake with its CPU recipe (recipe/fluidshake.yaml): the same as `env=fluidshake`, named for sweeps that build on it.
 defaults:
-  - base/cpu
   - override /env: fluidshake
-
-model:
-  motion_scale: isotropic
-threads: 2
-task:
-  velocity_noise: 0.03
-  pushforward: 3
-  rollouts_per_validation: 2   # the checkpoint is chosen on these: one rollout picks by luck
-trainer:
-  max_time: "00:00:20:00"

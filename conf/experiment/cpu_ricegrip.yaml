@@ -1,12 +1,4 @@
 # @package _global_
-# RiceGrip on a CPU (base/cpu.yaml): what holds its rollouts (docs/results.md).
+# ricegrip with its CPU recipe (recipe/ricegrip.yaml): the same as `env=ricegrip`, named for sweeps that build on it.
 defaults:
-  - base/cpu
   - override /env: ricegrip
-
-model:
-  motion_scale: isotropic    # one velocity scale for all axes
-task:
-  rollouts_per_validation: 2
-  velocity_noise: 0.02       # m/s random-walk input noise: without it rollouts drift
-  pushforward: 3             # train on up to 3 steps of its own predictions

@@ -6,7 +6,9 @@ import torch
 
 
 def quat_to_matrix(quats: torch.Tensor) -> torch.Tensor:
-    """Rotation matrices of unit quaternions. Shapes: (S, 4) (x, y, z, w) -> (S, 3, 3)."""
+    """Rotation matrices of quaternions, normalised here (a zero one gives the identity).
+
+    Shapes: (S, 4) (x, y, z, w) -> (S, 3, 3)."""
     q = quats / quats.norm(dim=-1, keepdim=True).clamp_min(1e-12)
     x, y, z, w = q.unbind(-1)
     return torch.stack(

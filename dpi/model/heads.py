@@ -50,7 +50,7 @@ class RigidHead(nn.Module):
         objects = torch.unique(objects, return_inverse=True)[1]
         out = self.predictor(scatter(h, objects, 0, reduce="mean"))  # (objects, 7)
         quat = out[:, :4] + self.identity
-        rotation = quat_to_matrix(quat / quat.norm(dim=1, keepdim=True))  # (objects, 3, 3)
+        rotation = quat_to_matrix(quat)  # normalised there; a zero quaternion gives the identity
         if velocity is None:
             centre_velocity = normalizer.denormalize("velocity", out[:, 4:])
         else:

@@ -2,6 +2,7 @@
 # What every paper_<env> preset shares: the paper's sizes (the model defaults), absolute features,
 # Adam at 1e-4 with the plateau schedule, on a GPU.
 defaults:
+  - override /recipe: null   # the paper's settings are the group defaults
   - override /trainer: gpu
 
 model:

@@ -59,9 +59,11 @@ def simulate(
     boxes_at: Callable[[int], Boxes] = lambda t: Boxes.none(),
     record_rest: bool = False,
     v: np.ndarray | None = None,
+    jumps: frozenset[int] = frozenset(),
 ):
     """Run `warmup` frames, then record `frames` frames (frame t's boxes from `boxes_at(t)`), starting
-    from velocities `v` (zero when None).
+    from velocities `v` (zero when None). At a frame in `jumps` the boxes are put at their new pose
+    before the step into it instead of sweeping there (a new grip starts).
 
     -> positions (T, N, 3) float32, rest (T, N, 3) float32 or None, and the velocity of frame 0,
     (p_0 - p_-1) / dt from the last warm-up frame (`v` without warm-up), (N, 3) float32.
@@ -80,7 +82,7 @@ def simulate(
         if record_rest:
             rest[t] = solver.rest_positions(len(x)) if t else x
         if t + 1 < frames:
-            x, v = solver.step(x, v, boxes_at(t), boxes_at(t + 1))
+            x, v = solver.step(x, v, boxes_at(t + 1 if t + 1 in jumps else t), boxes_at(t + 1))
     return positions, rest, first_velocity
 
 

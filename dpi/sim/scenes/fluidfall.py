@@ -7,16 +7,18 @@ from omegaconf import DictConfig
 
 from dpi.io.rollouts import Rollout, derive_velocities
 from dpi.materials import Material
-from dpi.sim.scenes.common import lattice, simulate, solver_for
+from dpi.sim.scenes.common import lattice, simulate, solver_for, uniform
 
 
 def simulate_rollout(env: DictConfig, rng: np.random.Generator, scale: float, backend: str) -> Rollout:
     r = env.randomization
     spacing = float(r.spacing) / scale
     drops = []
-    for name in ("small_drop", "large_drop"):
+    heights = rng.permutation([uniform(rng, r.heights.low), uniform(rng, r.heights.high)])
+    for name, height in zip(("small_drop", "large_drop"), heights):
         side = int(round(r[name].cube * scale))
         centre = rng.uniform(r[name].centre_low, r[name].centre_high)
+        centre[1] = height
         drops.append(lattice((side,) * 3, spacing, centre - (side - 1) * spacing / 2))
     x = np.concatenate(drops)
     instance = np.concatenate([np.full(len(d), k, np.int32) for k, d in enumerate(drops)])

@@ -73,18 +73,34 @@ def simulate_rollout(env: DictConfig, rng: np.random.Generator, scale: float, ba
     floor = solver_params(env, scale).margin  # the cuboid rests on the floor from frame 0
     x = lattice(dims, spacing, [-(dims[0] - 1) * spacing / 2, floor, -(dims[2] - 1) * spacing / 2])
     params = {name: uniform(rng, r[name]) for name in PLASTIC_PARAMS}
+    x += rng.uniform(-1.0, 1.0, x.shape) * float(r.get("jitter", 0.0)) * spacing
+    x[:, 1] = np.maximum(x[:, 1], floor)
     groups = ShapeGroups()
     add_plastic_clusters(groups, x, np.arange(len(x)), dims, spacing, sim, params)
-    offset, angle, gap = uniform(rng, r.grip_offset), uniform(rng, (0.0, 2 * math.pi)), uniform(rng, r.grip_gap)
-    frames = int(env.frames)
-    centres, quats = finger_poses(env, offset, angle, gap, frames)
+    # Consecutive grips of one object (the release grips each three times): each grip its own pose.
+    frames, grips = int(env.frames), int(r.get("grips_per_object", 1))
+    offsets, angles, gaps, centres, quats = [], [], [], [], []
+    for _ in range(grips):
+        offset, angle, gap = uniform(rng, r.grip_offset), uniform(rng, (0.0, 2 * math.pi)), uniform(rng, r.grip_gap)
+        grip_centres, grip_quats = finger_poses(env, offset, angle, gap, frames)
+        offsets.append(offset), angles.append(angle), gaps.append(gap)
+        centres.append(grip_centres), quats.append(np.tile(grip_quats, (frames, 1, 1)))
+    centres, quats = np.concatenate(centres), np.concatenate(quats)  # (grips * frames, 2, 3 | 4)
     half_extents = shape_half_extents(env, {}, 2)
 
     def boxes_at(t: int) -> Boxes:
-        return Boxes(centres[max(t, 0)], quats, half_extents)
+        return Boxes(centres[max(t, 0)], quats[max(t, 0)], half_extents)
 
     solver = solver_for(env, np.zeros(len(x), bool), np.zeros(len(x)), groups, scale, backend)
-    positions, rest, _ = simulate(solver, x, frames, int(sim.warmup_frames), boxes_at, record_rest=True)
+    positions, rest, _ = simulate(
+        solver,
+        x,
+        grips * frames,
+        int(sim.warmup_frames),
+        boxes_at,
+        record_rest=True,
+        jumps=frozenset(range(frames, grips * frames, frames)),
+    )
     clusters = kmeans(positions[0], int(env.roots)).astype(np.int32)
     return Rollout(
         positions=positions,
@@ -93,18 +109,23 @@ def simulate_rollout(env: DictConfig, rng: np.random.Generator, scale: float, ba
         instance=np.zeros(len(x), np.int32),
         clusters=clusters,
         shape_positions=centres.astype(np.float32),
-        shape_quats=np.tile(quats, (frames, 1, 1)).astype(np.float32),
+        shape_quats=quats.astype(np.float32),
         shape_half_extents=half_extents.astype(np.float32),
         attrs={
             **params,
             "dim_x": dims[0],
             "dim_y": dims[1],
             "dim_z": dims[2],
-            "grip_offset": offset,
-            "grip_angle": angle,
-            "grip_gap": gap,
+            **_per_grip("grip_offset", offsets),
+            **_per_grip("grip_angle", angles),
+            **_per_grip("grip_gap", gaps),
         },
     )
+
+
+def _per_grip(name: str, values: list[float]) -> dict:
+    """One grip's value as a number (as before consecutive grips), several grips' as an array."""
+    return {name: values[0] if len(values) == 1 else np.asarray(values)}
 
 
 def shape_half_extents(env: DictConfig, params: dict[str, float], num_shapes: int) -> np.ndarray:

@@ -1,6 +1,7 @@
 # @package _global_
-# What every cpu_<env> preset shares: a 64-wide DPI-Net, 15 minutes on one thread, checkpoints chosen
-# on valid rollouts (docs/results.md).
+# What every env's CPU recipe shares: a 64-wide DPI-Net, 15 minutes on one thread, 60 simulated
+# rollouts, checkpoints chosen on valid rollouts (docs/results.md).
+bootstrap_rollouts: 60
 model:
   particle_hidden: 64
   relation_hidden: 64
@@ -16,6 +17,4 @@ trainer:
   max_time: "00:00:15:00"
   limit_val_batches: 25
   val_check_interval: 0.25   # four validations (with valid rollouts) per epoch
-callbacks:
-  model_checkpoint:
-    monitor: valid/rollout_mse
+select_on: valid/rollout_mse

@@ -1,0 +1,11 @@
+# @package _global_
+# BoxBath on a CPU (common.yaml): what holds its rollouts (docs/results.md).
+defaults:
+  - common
+
+model:
+  motion_scale: isotropic    # one velocity scale for all axes
+task:
+  rollouts_per_validation: 2 # the checkpoint is chosen on these: one rollout picks by luck
+  velocity_noise: 0.03       # m/s random-walk input noise: without it the rollouts drifted
+  pushforward: 3             # train on up to 3 steps of its own predictions: the fluid no longer drifts off

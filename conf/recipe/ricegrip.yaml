@@ -1,0 +1,11 @@
+# @package _global_
+# RiceGrip on a CPU (common.yaml): what holds its rollouts (docs/results.md).
+defaults:
+  - common
+
+model:
+  motion_scale: isotropic    # one velocity scale for all axes
+task:
+  rollouts_per_validation: 2
+  velocity_noise: 0.02       # m/s random-walk input noise: without it rollouts drift
+  pushforward: 3             # train on up to 3 steps of its own predictions

@@ -1,0 +1,81 @@
+"""StableCheckpoint: the best validation whose neighbours did not diverge, as best.ckpt."""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+from typing import Any
+
+import lightning.pytorch as pl
+
+
+class StableCheckpoint(pl.Callback):
+    """Keep as `<dirpath>/best.ckpt` the state of the validation with the lowest `monitor` among the
+    stable ones: those whose neighbouring validations (the one before and the one after) are finite
+    and within a factor `divergence` of its value, either way.
+
+    A rollout metric can be lucky once between two diverging models (FluidShake's was: 0.046 beside
+    1e6); a model that close to instability is not the one to keep. Each validation's state waits in
+    `pending.ckpt` until the next validation judges it; the last one is judged on the one before it
+    alone. Until a stable validation exists, the plain best is kept (`stable_found` says which).
+    With smooth validations this picks what plain best-of does.
+    """
+
+    def __init__(self, dirpath: str, monitor: str, divergence: float = 10.0, filename: str = "best"):
+        self.dirpath = Path(dirpath)
+        self.monitor, self.divergence, self.filename = monitor, float(divergence), filename
+        self.values: list[float] = []  # every validation's monitor value, in order
+        self.best_score = math.inf
+        self.best_model_path = ""
+        self.stable_found = False
+
+    @property
+    def pending_path(self) -> Path:
+        return self.dirpath / "pending.ckpt"
+
+    def diverged(self, value: float, neighbour: float) -> bool:
+        return not math.isfinite(neighbour) or not value / self.divergence <= neighbour <= value * self.divergence
+
+    def stable(self, index: int) -> bool:
+        value = self.values[index]
+        neighbours = self.values[max(index - 1, 0) : index] + self.values[index + 1 : index + 2]
+        return math.isfinite(value) and not any(self.diverged(value, n) for n in neighbours)
+
+    def _judge_pending(self, index: int) -> None:
+        """Promote the pending state (validation `index`) to best: the first stable one or a better
+        stable one; before any is stable, a better one."""
+        value, stable = self.values[index], self.stable(index)
+        if stable:
+            promote = not self.stable_found or value < self.best_score
+        else:
+            promote = not self.stable_found and value < self.best_score
+        if not promote or not self.pending_path.is_file():
+            return
+        self.best_score, self.stable_found = value, self.stable_found or stable
+        best = self.dirpath / f"{self.filename}.ckpt"
+        shutil.copyfile(self.pending_path, best)
+        self.best_model_path = str(best)
+
+    def on_validation_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        if trainer.sanity_checking or self.monitor not in trainer.callback_metrics:
+            return
+        self.values.append(float(trainer.callback_metrics[self.monitor]))
+        if len(self.values) > 1:
+            self._judge_pending(len(self.values) - 2)
+        self.dirpath.mkdir(parents=True, exist_ok=True)
+        trainer.save_checkpoint(self.pending_path)
+
+    def on_train_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        if self.values:
+            self._judge_pending(len(self.values) - 1)
+
+    def state_dict(self) -> dict[str, Any]:
+        keys = ("values", "best_score", "best_model_path", "stable_found")
+        return {key: getattr(self, key) for key in keys}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self.values = list(state_dict["values"])
+        self.best_score = float(state_dict["best_score"])
+        self.best_model_path = state_dict["best_model_path"]
+        self.stable_found = bool(state_dict["stable_found"])
