@@ -1,9 +1,12 @@
 """A Markdown table of finished `dpi.train` runs: data size, training time, valid and FleX rollout MSE.
 
     python benchmarks/collect_runs.py <run dir> [<run dir> ...] [--out docs/results.md --section NAME]
+                                      [--plot docs/figures/NAME.png]
 
 Each run dir holds the `metrics.json` and `.hydra/overrides.yaml` that `dpi.train` writes. With `--out`
-the table, each run's command and the date and hardware replace the `NAME` section of that file.
+the table, each run's command and the date and hardware replace the `NAME` section of that file; with
+`--plot` also a figure of the FleX rollout MSE against training minutes (one marker size per data
+size, constant velocity as a dashed line per env), linked from that section.
 """
 
 from __future__ import annotations
@@ -17,6 +20,24 @@ from omegaconf import OmegaConf
 
 from dpi.io.rollouts import RolloutSet, split_paths
 from dpi.provenance import provenance, replace_section
+
+
+def spread(metrics: dict, key: str) -> str:
+    """Mean ± std over rollouts; null (a diverged rollout) reads as diverged."""
+    mean, std = metrics.get(key), metrics.get(f"{key}_std")
+    return "diverged" if mean is None else f"{mean:.3g} ± {std:.2g}"
+
+
+def against_constant_velocity(rows: list[dict], metrics: list[dict]) -> None:
+    """Add how many times lower each run's errors are than constant velocity's on the same env."""
+    floor = {m["env"]: m for m in metrics if m["model"] == "constant_velocity"}
+    for row, m in zip(rows, metrics):
+        cv = floor.get(m["env"])
+        ratios = []
+        for key in ("rollout_mse", "flex/rollout_mse"):
+            if cv is not None and m.get(key) and cv.get(key):
+                ratios.append(f"{cv[key] / m[key]:.1f}x")
+        row["constant velocity / this (valid, FleX)"] = ", ".join(ratios)
 
 
 def run_row(run: Path) -> tuple[dict, str]:
@@ -35,13 +56,41 @@ def run_row(run: Path) -> tuple[dict, str]:
         "train rollouts": len(train),
         "training minutes": round(metrics["train_seconds"] / 60, 1),
         "training steps": metrics["train_steps"],
-        "valid rollout MSE": f"{metrics['rollout_mse']:.3g} ± {metrics['rollout_mse_std']:.2g}",
-        "FleX rollout MSE": f"{metrics['flex/rollout_mse']:.3g} ± {metrics['flex/rollout_mse_std']:.2g}"
-        if "flex/rollout_mse" in metrics
-        else "",
+        "valid rollout MSE": spread(metrics, "rollout_mse"),
+        "FleX rollout MSE": spread(metrics, "flex/rollout_mse") if "flex/rollout_mse" in metrics else "",
         "ms per step (graph + model)": f"{metrics['graph_ms_per_step']:.1f} + {metrics['model_ms_per_step']:.1f}",
     }
     return row, "python -m dpi.train " + " ".join(shown)
+
+
+def plot(rows: list[dict], metrics: list[dict], path: Path, caption: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    colours = {}
+    for row, m in zip(rows, metrics):
+        if m.get("flex/rollout_mse") is None:
+            continue
+        colour = colours.setdefault(m["env"], f"C{len(colours)}")
+        if m["model"] == "constant_velocity":
+            ax.axhline(m["flex/rollout_mse"], color=colour, ls="--", lw=0.8, label=f"{m['env']}: constant velocity")
+            continue
+        size = 20 + 60 * row["train rollouts"] / max(r["train rollouts"] for r in rows)
+        ax.scatter(row["training minutes"], m["flex/rollout_mse"], s=size, color=colour)
+        ax.annotate(f"{row['train rollouts']}", (row["training minutes"], m["flex/rollout_mse"]), fontsize=7)
+    for env, colour in colours.items():
+        ax.scatter([], [], color=colour, label=f"{env}: DPI-Net (label: train rollouts)")
+    ax.set_yscale("log")
+    ax.set_xlabel("training minutes (one thread)")
+    ax.set_ylabel("rollout MSE on FleX's rollouts (m$^2$)")
+    ax.legend(fontsize=7)
+    fig.text(0.01, 0.01, caption, fontsize=6)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
 
 
 def table(rows: list[dict]) -> str:
@@ -57,15 +106,21 @@ def main() -> None:
     parser.add_argument("--out", type=Path)
     parser.add_argument("--section", default="runs")
     parser.add_argument("--threads", type=int, default=1, help="torch threads the runs used")
+    parser.add_argument("--plot", type=Path, help="a PNG of FleX rollout MSE against training minutes")
     args = parser.parse_args()
     rows, commands = zip(*(run_row(run) for run in args.runs))
+    metrics = [json.loads((run / "metrics.json").read_text()) for run in args.runs]
+    against_constant_velocity(list(rows), metrics)
     text = table(list(rows))
     print(text)
+    made_by = provenance("python benchmarks/collect_runs.py <run dirs>", args.threads)
+    if args.plot:
+        plot(list(rows), metrics, args.plot, made_by.replace("`", ""))
     if args.out:
         made = "\n".join(f"- `{c}`" for c in commands)
-        body = (
-            f"{provenance('python benchmarks/collect_runs.py <run dirs>', args.threads)}\n\nRuns:\n\n{made}\n\n{text}"
-        )
+        body = f"{made_by}\n\nRuns:\n\n{made}\n\n{text}"
+        if args.plot:
+            body += f"\n\n![FleX rollout MSE against training minutes]({args.plot.relative_to(args.out.parent)})"
         replace_section(args.out, args.section, body)
 
 

@@ -145,6 +145,10 @@ class RolloutDataModule(pl.LightningDataModule):
         self.stats = load_or_compute_stats(self.rollouts["train"])
         self.rollouts["valid"].validate()
         self.datasets = {split: RolloutSamples(r, self.builder) for split, r in self.rollouts.items()}
+        for dataset in self.datasets.values():  # a scene the model cannot build (roots) fails here, at start
+            if len(dataset.rollouts):
+                dataset.static(0)
+                dataset.rollouts.close()  # reopened in each worker
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
         persistent = self.num_workers > 0

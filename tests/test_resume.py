@@ -22,7 +22,6 @@ RUN = [
     "model.relation_hidden=16",
     "model.effect=16",
     "trainer.max_epochs=3",
-    "trainer.max_time=null",
     "trainer.limit_train_batches=12",
     "trainer.limit_val_batches=1",
     "trainer.val_check_interval=1.0",  # a checkpoint at each epoch's end

@@ -244,3 +244,30 @@ def test_a_massless_solid_is_refused_naming_its_key():
     cfg = compose_config("train", ["env=boxbath", "env.simulator.solid_mass=0"])
     with pytest.raises(ConfigError, match=r"^env\.simulator\.solid_mass: expected a positive mass"):
         solver_params(cfg.env, 1.0)
+
+
+# Settings at and past their configured ranges; each scene runs 30 frames and must stay finite and
+# inside the container's floor.
+EXTREMES = [
+    ("ricegrip", ["env.randomization.cluster_stiffness=[0.0,0.0]"]),
+    ("ricegrip", ["env.randomization.cluster_stiffness=[1.0,1.0]"]),
+    ("ricegrip", ["env.randomization.cluster_plastic_threshold=[0.0,0.0]"]),
+    ("ricegrip", ["env.randomization.cluster_plastic_creep=[1.0,1.0]"]),
+    ("fluidfall", ["env.simulator.viscosity=0.0"]),
+    ("fluidfall", ["env.simulator.viscosity=2.0"]),  # 10x
+    ("boxbath", ["env.dt=0.008333333333333333"]),  # dt halved
+    ("boxbath", ["env.dt=0.03333333333333333"]),  # dt doubled
+    ("boxbath", ["env.randomization.fluid.spacing=0.025"]),  # fluid started at half its spacing: overlapping
+    ("fluidshake", ["env.randomization.shake_noise=[-3.0,3.0]"]),  # the box outruns a spacing per substep
+]
+
+
+@pytest.mark.parametrize("env, overrides", EXTREMES, ids=[" ".join(o) for _, o in EXTREMES])
+def test_settings_at_and_past_their_ranges_give_finite_states(env, overrides):
+    cfg = compose_config("train", [f"env={env}", "env.frames=30", *overrides])
+    rollout = SCENES[env].simulate_rollout(cfg.env, np.random.default_rng(3), 1.0, "numba")
+    assert np.isfinite(rollout.positions).all()
+    assert rollout.positions[..., 1].min() > -0.05  # nothing fell through the floor
+    if env == "fluidshake":
+        speed = np.abs(np.diff(rollout.shape_positions[:, 0, 0])) / cfg.env.dt
+        assert speed.max() > 0.05 / (cfg.env.dt / 2)  # faster than one spacing per substep

@@ -74,6 +74,12 @@ def test_the_complete_graph_refuses_large_scenes(simulated_data, tmp_path):
         run_train(tmp_path, simulated_data, "in", "boxbath")
 
 
+def test_more_roots_than_particles_fail_before_training(simulated_data, tmp_path, monkeypatch):
+    monkeypatch.setattr("lightning.pytorch.Trainer.fit", lambda *a, **k: pytest.fail("training started"))
+    with pytest.raises(ConfigError, match="model.roots: 5000 roots for object 'rice' of"):
+        run_train(tmp_path, simulated_data, "dpi", "ricegrip", "model.roots=5000")
+
+
 def test_train_then_evaluate_through_the_cli(simulated_data, tmp_path):
     common = [f"paths.root_dir={tmp_path}", f"paths.data_dir={simulated_data}"]
     trained = run_cli("dpi.train", "env=ricegrip", *FAST, *TINY, *common)

@@ -9,3 +9,5 @@ task:
   rollouts_per_validation: 2 # the checkpoint is chosen on these: one rollout picks by luck
   velocity_noise: 0.03       # m/s random-walk input noise: without it the rollouts drifted
   pushforward: 3             # train on up to 3 steps of its own predictions: the fluid no longer drifts off
+trainer:
+  max_steps: 2000           # about 15 minutes on one thread: its graphs are the largest

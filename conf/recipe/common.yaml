@@ -1,6 +1,6 @@
 # @package _global_
-# What every env's CPU recipe shares: a 64-wide DPI-Net, 15 minutes on one thread, 60 simulated
-# rollouts, checkpoints chosen on valid rollouts (docs/results.md).
+# What every env's CPU recipe shares: a 64-wide DPI-Net, 4000 steps (about 15 minutes on one thread),
+# 60 simulated rollouts, checkpoints chosen on valid rollouts (docs/results.md).
 bootstrap_rollouts: 60
 model:
   particle_hidden: 64
@@ -14,7 +14,7 @@ task:
   rollouts_per_validation: 1
 trainer:
   max_epochs: 1000
-  max_time: "00:00:15:00"
+  max_steps: 4000            # a fixed budget of steps, so the result does not depend on the machine's load
   limit_val_batches: 25
   val_check_interval: 0.25   # four validations (with valid rollouts) per epoch
 select_on: valid/rollout_mse

@@ -1,6 +1,6 @@
 # @package _global_
-# FluidShake on a CPU (common.yaml), 30 minutes on one thread. What holds its rollouts (docs/results.md): one velocity scale for all axes (the fluid barely moves along
-# z) and training on its own predictions of up to 3 steps.
+# FluidShake on a CPU (common.yaml), 6000 steps. What holds its rollouts (docs/results.md): one
+# velocity scale for all axes (the fluid barely moves along z) and training on its own predictions.
 defaults:
   - common
 
@@ -11,4 +11,4 @@ task:
   pushforward: 3
   rollouts_per_validation: 2   # the checkpoint is chosen on these: one rollout picks by luck
 trainer:
-  max_time: "00:00:30:00"
+  max_steps: 6000

@@ -75,6 +75,7 @@ class DPINet(nn.Module):
         max_particles: int | None = None,
         target: str = "velocity",
         motion_scale: str = "per_axis",
+        velocity_clip: float | None = None,
         name: str = "dpi",
     ):
         super().__init__()
@@ -86,7 +87,7 @@ class DPINet(nn.Module):
         self.scene = scene
         # what the graph builder must build for this model (the one route these settings take)
         self.graph_settings = {"relations": relations, "max_particles": max_particles}
-        self.featurizer = Featurizer(self.scene, stats, features, velocity_noise, motion_scale)
+        self.featurizer = Featurizer(self.scene, stats, features, velocity_noise, motion_scale, velocity_clip)
         self.effect = effect
         self.specs = stage_specs(self.scene, propagation_steps)
         f = self.featurizer

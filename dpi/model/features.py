@@ -42,11 +42,14 @@ class Featurizer(nn.Module):
         mode: str = "relative",
         velocity_noise: float = 0.0,
         motion_scale: str = "per_axis",
+        velocity_clip: float | None = None,
     ):
         super().__init__()
         if mode not in MODES:
             raise ConfigError(f"model.features: expected one of {', '.join(MODES)}, got {mode!r}")
-        self.scene, self.mode = scene, mode
+        if velocity_clip is not None and not velocity_clip > 0:
+            raise ConfigError(f"model.velocity_clip: expected > 0 (standard deviations) or null, got {velocity_clip}")
+        self.scene, self.mode, self.velocity_clip = scene, mode, velocity_clip
         self.normalizer = Normalizer(stats, velocity_noise, motion_scale)
         materials = sorted(scene.materials)
         kinds = [int(m) for m in materials] + ([ROOT_KIND] if any(o.hierarchy for o in scene.objects) else [])
@@ -112,6 +115,8 @@ class Featurizer(nn.Module):
         if self.scene.has_plastic:
             parts.append(norm.normalize("rest_velocity", graph.rest_vel).flatten(1))
         parts.append(norm.normalize("velocity", graph.vel).flatten(1))
+        if self.velocity_clip is not None:  # inputs past what training showed: no runaway feedback
+            parts = [p.clamp(-self.velocity_clip, self.velocity_clip) for p in parts]
         return parts
 
     def _shape_pose(self, graph: ParticleGraph) -> list[torch.Tensor]:

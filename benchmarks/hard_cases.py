@@ -1,0 +1,186 @@
+"""Trained checkpoints on cases harder than their training data: rollouts 10x as long, and scenes with
+2x and 4x the particles (larger objects at the same spacing).
+
+    python benchmarks/hard_cases.py --checkpoints <run>/checkpoints/best.ckpt ... [--rollouts 3]
+                                    [--factor 10] [--out docs/hard_cases.md]
+
+For each checkpoint (its model and statistics come with it) it simulates fresh rollouts with its env's
+sampler as `conf/env` has it (seeds 1000+i): `--factor` times the training length, and the training length with
+the larger scenes of `LARGER`; rolls the model out open loop (shapes following the simulator) and
+prints per env: the rollout MSE over the training length and over the whole long rollout, the MSE at
+1x, 2x, 5x and 10x the training length, the fraction of rollouts that diverged, and the rollout MSE of
+the larger scenes beside the training size. With `--out` the table, a plot of MSE against step and
+the command, date and hardware replace the `hard_cases:long` section of that Markdown file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from hydra import compose, initialize_config_dir  # noqa: E402
+from omegaconf import OmegaConf  # noqa: E402
+
+from dpi.graph.builder import GraphBuilder  # noqa: E402
+from dpi.metrics import step_mse  # noqa: E402
+from dpi.provenance import provenance, replace_section  # noqa: E402
+from dpi.rollout import rollout_model  # noqa: E402
+from dpi.sim.scenes import SCENES  # noqa: E402
+from tasks.checkpoints import load_task  # noqa: E402
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+
+# Larger objects at the same particle spacing, as env overrides: (about 2x, about 4x) the particles.
+LARGER = {
+    "fluidfall": (
+        {"randomization.small_drop.cube": 5, "randomization.large_drop.cube": 6},  # 341 particles (189)
+        {"randomization.small_drop.cube": 6, "randomization.large_drop.cube": 8},  # 728
+    ),
+    "boxbath": (  # the block fills the bath's depth (8 particles) already: it grows in x and height
+        {
+            "randomization.fluid.block": [10, 23, 8],
+            "randomization.cube.side": 5,
+            "randomization.cube.centre_x": [0.75, 1.05],
+        },
+        {
+            "randomization.fluid.block": [12, 40, 8],
+            "randomization.cube.side": 6,
+            "randomization.cube.centre_x": [0.85, 1.05],
+        },
+    ),
+    "fluidshake": (
+        {"randomization.dim_x": [13, 14], "randomization.dim_y": [19, 24], "randomization.dim_z": 4},  # ~2.1x
+        {"randomization.dim_x": [16, 17], "randomization.dim_y": [24, 30], "randomization.dim_z": 5},  # ~4.1x
+    ),
+    "ricegrip": (  # the fingers open and close as much wider as the cuboid is
+        {"randomization.dims": [10, 13], "finger.rest_distance": 2.27, "randomization.grip_gap": [0.88, 1.26]},
+        {"randomization.dims": [13, 16], "finger.rest_distance": 2.86, "randomization.grip_gap": [1.11, 1.59]},
+    ),
+}
+
+
+def with_overrides(env: dict, overrides: dict) -> dict:
+    cfg = OmegaConf.create(env)
+    for key, value in overrides.items():
+        OmegaConf.update(cfg, key, value)
+    return cfg
+
+
+def simulate(env, rollouts: int):
+    scene = SCENES[env.name]
+    return [scene.simulate_rollout(env, np.random.default_rng(1000 + i), 1.0, "numba") for i in range(rollouts)]
+
+
+def per_step_errors(model, rollouts) -> np.ndarray:
+    """MSE per step of each rollout (R, T); +inf from where a rollout diverged."""
+    builder = GraphBuilder(model.scene, **model.graph_settings)
+    with torch.no_grad():
+        return np.stack(
+            [step_mse(rollout_model(model, builder, r, model.scene.dt).positions, r.positions) for r in rollouts]
+        )
+
+
+def current_env(name: str) -> dict:
+    """The env's config as `conf/` has it now (the simulator's settings may be newer than a checkpoint's)."""
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return OmegaConf.to_container(compose("train", overrides=[f"env={name}"]).env, resolve=True)
+
+
+def measure(checkpoint: Path, rollouts: int, factor: int) -> dict:
+    task = load_task(checkpoint)
+    env, model = current_env(task.hparams.env["name"]), task.model
+    frames = int(env["frames"])
+    long = simulate(with_overrides(env, {"frames": frames * factor}), rollouts)
+    errors = per_step_errors(model, long)
+    finite = np.isfinite(errors).all(1)
+    mean = errors.mean(0)  # +inf where any rollout diverged
+    out = {
+        "env": env["name"],
+        "checkpoint": str(checkpoint),
+        "particles": long[0].positions.shape[1],
+        "frames": frames,
+        "per_step": mean,
+        "mse_trained_length": float(errors[:, 1:frames].mean()),
+        "mse_long": float(errors[:, 1:].mean()),
+        **{f"mse_at_{k}x": float(mean[min(k * frames, len(mean)) - 1]) for k in (1, 2, 5, factor)},
+        "diverged": float(1 - finite.mean()),
+    }
+    sizes = [("1x", simulate(OmegaConf.create(env), rollouts))]
+    sizes += [
+        (f"{2 ** (k + 1)}x", simulate(with_overrides(env, o), rollouts)) for k, o in enumerate(LARGER[env["name"]])
+    ]
+    for name, scenes in sizes:
+        out[f"particles_{name}"] = int(np.mean([r.positions.shape[1] for r in scenes]))
+        out[f"mse_{name}"] = float(per_step_errors(model, scenes)[:, 1:].mean())
+    return out
+
+
+def table(results: list[dict], factor: int) -> str:
+    head = (
+        f"| env | particles | rollout MSE, training length | rollout MSE, {factor}x | MSE at 1x / 2x / 5x / {factor}x "
+        f"| diverged | rollout MSE at 1x / 2x / 4x particles (particles) |"
+    )
+    lines = [head, "| --- | ---: | ---: | ---: | --- | ---: | --- |"]
+    for r in results:
+        at = " / ".join(f"{r[f'mse_at_{k}x']:.3g}" for k in (1, 2, 5, factor))
+        sizes = " / ".join(f"{r[f'mse_{n}']:.3g}" for n in ("1x", "2x", "4x"))
+        counts = " / ".join(str(r[f"particles_{n}"]) for n in ("1x", "2x", "4x"))
+        lines.append(
+            f"| {r['env']} | {r['particles']} | {r['mse_trained_length']:.3g} | {r['mse_long']:.3g} | {at} "
+            f"| {r['diverged']:.0%} | {sizes} ({counts}) |"
+        )
+    return "\n".join(lines)
+
+
+def plot(results: list[dict], path: Path, caption: str) -> None:
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for r in results:
+        steps = np.arange(len(r["per_step"])) / r["frames"]
+        ax.semilogy(steps[1:], r["per_step"][1:], label=r["env"])
+    ax.axvline(1.0, color="grey", lw=0.8, ls="--")
+    ax.set_xlabel("step / training rollout length")
+    ax.set_ylabel("MSE (m$^2$), mean over rollouts")
+    ax.set_title("Rollouts 10x the training length", fontsize=10)
+    ax.legend(fontsize=8)
+    fig.text(0.01, 0.01, caption, fontsize=6)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--checkpoints", nargs="+", type=Path, required=True)
+    parser.add_argument("--rollouts", type=int, default=3)
+    parser.add_argument("--factor", type=int, default=10)
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    results = []
+    for checkpoint in args.checkpoints:
+        results.append(measure(checkpoint, args.rollouts, args.factor))
+        print(table(results[-1:], args.factor), flush=True)
+    text = table(results, args.factor)
+    print(f"\n{text}")
+    if args.out:
+        command = "python benchmarks/hard_cases.py " + " ".join(
+            a if not a.startswith("/") else "<checkpoint>" for a in sys.argv[1:]
+        )
+        made = provenance(command, args.threads)
+        figure = args.out.parent / "figures" / "long_rollouts.png"
+        plot(results, figure, made.replace("`", ""))
+        runs = "\n".join(f"- {r['env']}: `{r['checkpoint']}`" for r in results)
+        body = f"{made}\n\nCheckpoints:\n\n{runs}\n\n{text}\n\n![MSE against step](figures/long_rollouts.png)"
+        replace_section(args.out, "hard_cases:long", body)
+
+
+if __name__ == "__main__":
+    main()
