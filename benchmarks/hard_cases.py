@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -149,8 +150,8 @@ def plot(results: list[dict], path: Path, caption: str) -> None:
     ax.set_ylabel("MSE (m$^2$), mean over rollouts")
     ax.set_title("Rollouts 10x the training length", fontsize=10)
     ax.legend(fontsize=8)
-    fig.text(0.01, 0.01, caption, fontsize=6)
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    fig.text(0.01, 0.01, textwrap.fill(caption, 160), fontsize=6)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
 

@@ -34,7 +34,7 @@ def test_the_env_picks_its_cpu_recipe_and_the_paper_preset_drops_it(tmp_path):
     assert typed.model.particle_hidden == 64 and typed.task.velocity_noise == 0.02 and typed.task.pushforward == 3
     assert typed.trainer.max_steps == 4000 and typed.bootstrap_rollouts == 60 and "max_time" not in typed.trainer
     named = compose_config("train", ["experiment=cpu_fluidshake"], tmp_path)
-    assert named.env.name == "fluidshake" and named.task.velocity_noise == 0.03
+    assert named.env.name == "fluidshake" and named.task.velocity_noise == 0.05
     assert named.trainer.max_steps == 6000  # the fluidshake recipe, not the default env's
     assert compose_config("train", ["env=fluidfall"], tmp_path).bootstrap_rollouts == 200
     paper = compose_config("train", ["experiment=paper_ricegrip"], tmp_path)

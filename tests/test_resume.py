@@ -22,6 +22,7 @@ RUN = [
     "model.relation_hidden=16",
     "model.effect=16",
     "trainer.max_epochs=3",
+    "trainer.max_steps=-1",  # stop on epochs: a step limit resumes to the same step, not the same state
     "trainer.limit_train_batches=12",
     "trainer.limit_val_batches=1",
     "trainer.val_check_interval=1.0",  # a checkpoint at each epoch's end
