@@ -40,8 +40,8 @@ def against_constant_velocity(rows: list[dict], metrics: list[dict]) -> None:
         row["constant velocity / this (valid, FleX)"] = ", ".join(ratios)
 
 
-def run_row(run: Path) -> tuple[dict, str]:
-    """One run's figures and the command that made it."""
+def run_row(run: Path) -> tuple[dict, str, dict]:
+    """One run's figures, the command that made it, and its metrics.json."""
     metrics = json.loads((run / "metrics.json").read_text())
     overrides = yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text()) or []
     config = OmegaConf.load(run / ".hydra" / "config.yaml")
@@ -60,7 +60,7 @@ def run_row(run: Path) -> tuple[dict, str]:
         "FleX rollout MSE": spread(metrics, "flex/rollout_mse") if "flex/rollout_mse" in metrics else "",
         "ms per step (graph + model)": f"{metrics['graph_ms_per_step']:.1f} + {metrics['model_ms_per_step']:.1f}",
     }
-    return row, "python -m dpi.train " + " ".join(shown)
+    return row, "python -m dpi.train " + " ".join(shown), metrics
 
 
 def plot(rows: list[dict], metrics: list[dict], path: Path, caption: str) -> None:
@@ -108,14 +108,13 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch threads the runs used")
     parser.add_argument("--plot", type=Path, help="a PNG of FleX rollout MSE against training minutes")
     args = parser.parse_args()
-    rows, commands = zip(*(run_row(run) for run in args.runs))
-    metrics = [json.loads((run / "metrics.json").read_text()) for run in args.runs]
-    against_constant_velocity(list(rows), metrics)
+    rows, commands, metrics = zip(*(run_row(run) for run in args.runs))
+    against_constant_velocity(list(rows), list(metrics))
     text = table(list(rows))
     print(text)
     made_by = provenance("python benchmarks/collect_runs.py <run dirs>", args.threads)
     if args.plot:
-        plot(list(rows), metrics, args.plot, made_by.replace("`", ""))
+        plot(list(rows), list(metrics), args.plot, made_by.replace("`", ""))
     if args.out:
         made = "\n".join(f"- `{c}`" for c in commands)
         body = f"{made_by}\n\nRuns:\n\n{made}\n\n{text}"

@@ -113,8 +113,10 @@ def measure(checkpoint: Path, rollouts: int, factor: int) -> dict:
         **{f"mse_at_{k}x": float(mean[min(k * frames, len(mean)) - 1]) for k in (1, 2, 5, factor)},
         "diverged": float(1 - finite.mean()),
     }
-    sizes = [("1x", simulate(OmegaConf.create(env), rollouts))]
-    sizes += [
+    # The training size is the long rollouts' first `frames` frames: the samplers draw a scene's start
+    # before its frames, so those are the frames a rollout of the training length would have.
+    out["particles_1x"], out["mse_1x"] = out["particles"], out["mse_trained_length"]
+    sizes = [
         (f"{2 ** (k + 1)}x", simulate(with_overrides(env, o), rollouts)) for k, o in enumerate(LARGER[env["name"]])
     ]
     for name, scenes in sizes:

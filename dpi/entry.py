@@ -33,7 +33,7 @@ def json_safe(value: Any) -> Any:
 def finish(cfg: DictConfig, result: dict[str, Any]) -> dict[str, Any]:
     """Write `metrics.json` into the run dir and print the same object as the last stdout line.
 
-    A metric that is not finite (a diverged rollout) is written as null (docs/format.md)."""
+    A metric that is not finite (a diverged rollout) is written as null (docs/hard_cases.md)."""
     text = json.dumps(json_safe(result), sort_keys=True, allow_nan=False)
     write_text_atomic(output_dir(cfg) / "metrics.json", text + "\n")
     print(text, flush=True)
