@@ -125,6 +125,15 @@ def measure(checkpoint: Path, rollouts: int, factor: int) -> dict:
     return out
 
 
+def trained_by(checkpoint: Path) -> str:
+    """The `dpi.train` command of a checkpoint's run dir (its Hydra overrides, paths left out)."""
+    overrides = checkpoint.parent.parent / ".hydra" / "overrides.yaml"
+    if not overrides.is_file():
+        return checkpoint.name
+    shown = [o for o in OmegaConf.load(overrides) if not str(o).startswith(("paths.", "hydra."))]
+    return f"{checkpoint.name} of python -m dpi.train " + " ".join(map(str, shown))
+
+
 def table(results: list[dict], factor: int) -> str:
     head = (
         f"| env | particles | rollout MSE, training length | rollout MSE, {factor}x | MSE at 1x / 2x / 5x / {factor}x "
@@ -180,7 +189,7 @@ def main() -> None:
         made = provenance(command, args.threads)
         figure = args.out.parent / "figures" / "long_rollouts.png"
         plot(results, figure, made.replace("`", ""))
-        runs = "\n".join(f"- {r['env']}: `{r['checkpoint']}`" for r in results)
+        runs = "\n".join(f"- {r['env']}: `{trained_by(Path(r['checkpoint']))}`" for r in results)
         body = f"{made}\n\nCheckpoints:\n\n{runs}\n\n{text}\n\n![MSE against step](figures/long_rollouts.png)"
         replace_section(args.out, "hard_cases:long", body)
 
