@@ -32,6 +32,8 @@ def rollout_metrics(predicted: np.ndarray, truth: np.ndarray, material: np.ndarr
 
 
 def chamfer_distance(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-    """mean_i min_j |x_i - y_j| + mean_j min_i |x_i - y_j| (Euclidean). Shapes: (N, 3), (M, 3) -> ()."""
+    """mean_i min_j |x_i - y_j| + mean_j min_i |x_i - y_j| (Euclidean), over leading batch dims.
+
+    Shapes: (..., N, 3), (..., M, 3) -> (...)."""
     distance = torch.cdist(x, y, compute_mode="donot_use_mm_for_euclid_dist")
-    return distance.min(1).values.mean() + distance.min(0).values.mean()
+    return distance.min(-1).values.mean(-1) + distance.min(-2).values.mean(-1)

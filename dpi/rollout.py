@@ -50,10 +50,9 @@ def to_model(graph: Data, model: torch.nn.Module) -> Data:
     """The graph on the model's device, its floating-point tensors in the model's type."""
     device, dtype = model_device(model)
     graph = graph.to(device)
-    if dtype != torch.float32:
-        for key, value in graph.items():
-            if torch.is_tensor(value) and value.is_floating_point():
-                graph[key] = value.to(dtype)
+    for key, value in graph.items():
+        if torch.is_tensor(value) and value.is_floating_point() and value.dtype != dtype:
+            graph[key] = value.to(dtype)
     return graph
 
 

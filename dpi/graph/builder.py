@@ -147,7 +147,10 @@ class GraphBuilder:
         shape_positions: torch.Tensor,
         shape_quats: torch.Tensor,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """All relations of a sample, sorted by type. Shapes: -> edge_index (2, E), relation_type (E,)."""
+        """All relations of a sample, sorted by type. Shapes: -> edge_index (2, E), relation_type (E,).
+
+        Which relations exist is not differentiated (control differentiates through the features only)."""
+        positions, shape_positions, shape_quats = positions.detach(), shape_positions.detach(), shape_quats.detach()
         leaf = self._particle_pairs(structure, positions)
         sender_obj, receiver_obj = structure.instance[leaf[0]], structure.instance[leaf[1]]
         # A rigid object moves as one: relations inside it carry nothing (the hierarchy gathers it).
@@ -233,18 +236,23 @@ class GraphBuilder:
     def _nodes(structure: RolloutStructure, particle_values: torch.Tensor, shape_values: torch.Tensor) -> torch.Tensor:
         """Stack particle, shape and root rows (roots: the mean of their particles)."""
         roots = root_means(particle_values, structure.root_of, structure.num_roots)
-        return torch.cat([particle_values.float(), shape_values.float(), roots])
+        return torch.cat([_real(particle_values), shape_values.to(roots.dtype), roots])
 
     @staticmethod
     def _shape_rows(structure: RolloutStructure, shape_values: torch.Tensor) -> torch.Tensor:
-        rows = torch.zeros(structure.num_nodes, shape_values.shape[-1])
-        rows[structure.num_particles : structure.num_particles + structure.num_shapes] = shape_values.float()
+        rows = torch.zeros(structure.num_nodes, shape_values.shape[-1], dtype=_real(shape_values).dtype)
+        rows[structure.num_particles : structure.num_particles + structure.num_shapes] = shape_values
         return rows
+
+
+def _real(values: torch.Tensor) -> torch.Tensor:
+    """Float32, or float64 where given (gradient checks run in float64)."""
+    return values if values.dtype == torch.float64 else values.float()
 
 
 def root_means(values: torch.Tensor, root_of: torch.Tensor, num_roots: int) -> torch.Tensor:
     """Mean of each root's particles. Shapes: values (N, ...), root_of (N,) -> (R, ...)."""
-    values = values.float()
+    values = _real(values)
     out = values.new_zeros((num_roots, *values.shape[1:]))
     if num_roots == 0:
         return out

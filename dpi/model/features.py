@@ -171,7 +171,9 @@ class Featurizer(nn.Module):
         boxes = relation_type == RelationType.SHAPE_PARTICLE
         if boxes.any():
             box, particle = sender[boxes], receiver[boxes]
-            offset[boxes], length[boxes] = box_surface_offsets(
+            box_offset, box_length = box_surface_offsets(
                 graph.pos[particle], graph.pos[box], graph.quat[box], graph.half_extents[box]
             )
+            # Out of place: control differentiates through these features.
+            offset, length = offset.index_put((boxes,), box_offset), length.index_put((boxes,), box_length)
         return offset, length

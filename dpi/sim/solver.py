@@ -10,6 +10,7 @@ viscosity, and volume-keeping plastic creep of soft clusters. The kernels come f
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 
@@ -178,6 +179,14 @@ class Solver:
             if self.any_contacts
             else None
         )
+
+    def __deepcopy__(self, memo: dict) -> Solver:
+        """A branch of this simulation: its own state (rest shapes, goals), the same kernels."""
+        clone = copy.copy(self)
+        for name, value in vars(self).items():
+            if name != "k":
+                setattr(clone, name, copy.deepcopy(value, memo))
+        return clone
 
     def step(self, x: np.ndarray, v: np.ndarray, boxes_from: Boxes, boxes_to: Boxes) -> tuple[np.ndarray, np.ndarray]:
         """One frame. Shapes: x, v (N, 3) -> (N, 3), (N, 3); boxes move linearly from `boxes_from` to `boxes_to`."""

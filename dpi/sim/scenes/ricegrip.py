@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
+import torch
 from omegaconf import DictConfig
 
 from dpi.clustering import kmeans
 from dpi.io.rollouts import Rollout
 from dpi.materials import Material
 from dpi.sim.scenes.common import lattice, simulate, solver_for, solver_params, uniform
-from dpi.sim.solver import Boxes, ShapeGroups
+from dpi.sim.solver import Boxes, ShapeGroups, Solver
 
 
 def soft_clusters(x: np.ndarray, dims, spacing: float, every: int, radius: float) -> list[np.ndarray]:
@@ -46,27 +48,58 @@ def add_plastic_clusters(
         )
 
 
-def finger_poses(env: DictConfig, offset: float, angle: float, gap: float, frames: int):
-    """Finger centres (T, 2, 3) and quats (2, 4): placed across the grip point, closing to `gap` as
-    sin(rate t) rises, reopening as it falls."""
-    f = env.finger
+GRIP_FIELDS = ("x", "z", "yaw", "gap")  # a grip: its point in the horizontal plane, the fingers' yaw, their closest gap
+
+
+def sample_grip(env: DictConfig, rng: np.random.Generator) -> np.ndarray:
+    """A random grip (the generator's, and control's sampler): a point at a uniform angle within
+    `grip_offset` of the origin, fingers closing across the line to it. Shapes: -> (4,) GRIP_FIELDS."""
+    r = env.randomization
+    offset, angle, gap = uniform(rng, r.grip_offset), uniform(rng, (0.0, 2 * math.pi)), uniform(rng, r.grip_gap)
     x, z = offset * math.cos(angle), offset * math.sin(angle)
-    distance = max(math.hypot(x, z), 1e-6)
-    across = np.array([z, -x]) / distance  # from the grip point to finger 0
-    half = float(f.rest_distance) / 2
-    travel = (float(f.rest_distance) - gap) / 2
-    yaw = math.atan2(x, z) if abs(z) > 1e-9 else math.pi / 2
-    quat = np.array([0.0, math.sin(yaw / 2), 0.0, math.cos(yaw / 2)])
-    centres = np.zeros((frames, 2, 3))
-    for t in range(frames):
-        closing = math.sin(float(env.randomization.grip_rate) * max(t, 0) * float(env.dt)) * travel
-        for k, sign in enumerate((1.0, -1.0)):
-            planar = np.array([x, z]) + sign * across * (half - closing)
-            centres[t, k] = [planar[0], float(f.height), planar[1]]
-    return centres, np.tile(quat, (2, 1))
+    return np.array([x, z, math.atan2(x, z) if abs(z) > 1e-9 else math.pi / 2, gap])
 
 
-def simulate_rollout(env: DictConfig, rng: np.random.Generator, scale: float, backend: str) -> Rollout:
+def finger_path(env: DictConfig, grips: torch.Tensor, frames: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Finger centres and quats over consecutive grips, `frames` frames each: the fingers start
+    `rest_distance` apart across the grip point, close to `gap` as sin(rate t) rises and reopen as it
+    falls. Differentiable in the grips.
+
+    Shapes: grips (..., G, 4) GRIP_FIELDS -> centres (..., G * frames, 2, 3), quats (..., G * frames, 2, 4).
+    """
+    f = env.finger
+    x, z, yaw, gap = grips.unbind(-1)  # (..., G) each
+    t = torch.arange(frames, dtype=grips.dtype)
+    rise = torch.sin(float(env.randomization.grip_rate) * t * float(env.dt))  # (F,)
+    half = float(f.rest_distance) / 2 - rise * ((float(f.rest_distance) - gap[..., None]) / 2)  # (..., G, F)
+    sign = torch.tensor([1.0, -1.0], dtype=grips.dtype)  # finger 0 on the +across side
+    across_x, across_z = torch.cos(yaw)[..., None, None], -torch.sin(yaw)[..., None, None]
+    reach = half[..., None] * sign  # (..., G, F, 2)
+    centres = torch.stack(
+        [
+            x[..., None, None] + across_x * reach,
+            torch.full_like(reach, float(f.height)),
+            z[..., None, None] + across_z * reach,
+        ],
+        -1,
+    )
+    zero = torch.zeros_like(yaw)
+    quat = torch.stack([zero, torch.sin(yaw / 2), zero, torch.cos(yaw / 2)], -1)  # (..., G, 4)
+    quats = quat[..., None, None, :].expand(*reach.shape, 4)
+    return centres.flatten(-4, -3), quats.flatten(-4, -3)
+
+
+@dataclass
+class GripSetup:
+    """A RiceGrip cuboid before any grip: its particles, lattice and physical parameters."""
+
+    x: np.ndarray  # (N, 3)
+    dims: list[int]
+    spacing: float
+    params: dict[str, float]  # PLASTIC_PARAMS
+
+
+def set_up(env: DictConfig, rng: np.random.Generator, scale: float) -> GripSetup:
     r, sim = env.randomization, env.simulator
     spacing = float(sim.spacing) / scale
     dims = [int(round(rng.integers(r.dims[0], r.dims[1] + 1) * scale)) for _ in range(3)]
@@ -75,50 +108,69 @@ def simulate_rollout(env: DictConfig, rng: np.random.Generator, scale: float, ba
     params = {name: uniform(rng, r[name]) for name in PLASTIC_PARAMS}
     x += rng.uniform(-1.0, 1.0, x.shape) * float(r.get("jitter", 0.0)) * spacing
     x[:, 1] = np.maximum(x[:, 1], floor)
+    return GripSetup(x, dims, spacing, params)
+
+
+def set_up_object(env: DictConfig, rng: np.random.Generator, x: np.ndarray) -> GripSetup:
+    """A RiceGrip set-up of a given object (its particles, e.g. a filled mesh: dpi.sim.mesh) instead of
+    a cuboid: clusters as over a lattice covering it, random physical parameters."""
+    r, spacing = env.randomization, float(env.simulator.spacing)
+    dims = [int(np.ceil(extent / spacing)) + 1 for extent in x.max(0) - x.min(0)]
+    return GripSetup(np.asarray(x, np.float64), dims, spacing, {name: uniform(rng, r[name]) for name in PLASTIC_PARAMS})
+
+
+def solver(env: DictConfig, setup: GripSetup, scale: float, backend: str) -> Solver:
+    """The solver with the cuboid's soft clusters (its plastic state lives in the solver)."""
     groups = ShapeGroups()
-    add_plastic_clusters(groups, x, np.arange(len(x)), dims, spacing, sim, params)
+    add_plastic_clusters(
+        groups, setup.x, np.arange(len(setup.x)), setup.dims, setup.spacing, env.simulator, setup.params
+    )
+    return solver_for(env, np.zeros(len(setup.x), bool), np.zeros(len(setup.x)), groups, scale, backend)
+
+
+def finger_boxes(env: DictConfig, centres: np.ndarray, quats: np.ndarray) -> Boxes:
+    """The fingers at one frame. Shapes: centres (2, 3), quats (2, 4)."""
+    return Boxes(centres, quats, shape_half_extents(env, {}, 2))
+
+
+def simulate_rollout(env: DictConfig, rng: np.random.Generator, scale: float, backend: str) -> Rollout:
+    setup = set_up(env, rng, scale)
     # Consecutive grips of one object (the release grips each three times): each grip its own pose.
-    frames, grips = int(env.frames), int(r.get("grips_per_object", 1))
-    offsets, angles, gaps, centres, quats = [], [], [], [], []
-    for _ in range(grips):
-        offset, angle, gap = uniform(rng, r.grip_offset), uniform(rng, (0.0, 2 * math.pi)), uniform(rng, r.grip_gap)
-        grip_centres, grip_quats = finger_poses(env, offset, angle, gap, frames)
-        offsets.append(offset), angles.append(angle), gaps.append(gap)
-        centres.append(grip_centres), quats.append(np.tile(grip_quats, (frames, 1, 1)))
-    centres, quats = np.concatenate(centres), np.concatenate(quats)  # (grips * frames, 2, 3 | 4)
-    half_extents = shape_half_extents(env, {}, 2)
+    frames, count = int(env.frames), int(env.randomization.get("grips_per_object", 1))
+    grips = np.stack([sample_grip(env, rng) for _ in range(count)])  # (G, 4)
+    centres, quats = (a.numpy() for a in finger_path(env, torch.from_numpy(grips), frames))
 
     def boxes_at(t: int) -> Boxes:
-        return Boxes(centres[max(t, 0)], quats[max(t, 0)], half_extents)
+        return finger_boxes(env, centres[max(t, 0)], quats[max(t, 0)])
 
-    solver = solver_for(env, np.zeros(len(x), bool), np.zeros(len(x)), groups, scale, backend)
     positions, rest, _ = simulate(
-        solver,
-        x,
-        grips * frames,
-        int(sim.warmup_frames),
+        solver(env, setup, scale, backend),
+        setup.x,
+        count * frames,
+        int(env.simulator.warmup_frames),
         boxes_at,
         record_rest=True,
-        jumps=frozenset(range(frames, grips * frames, frames)),
+        jumps=frozenset(range(frames, count * frames, frames)),
     )
     clusters = kmeans(positions[0], int(env.roots)).astype(np.int32)
+    dims = setup.dims
     return Rollout(
         positions=positions,
         rest_positions=rest,
-        material=np.full(len(x), Material.PLASTIC, np.int8),
-        instance=np.zeros(len(x), np.int32),
+        material=np.full(len(setup.x), Material.PLASTIC, np.int8),
+        instance=np.zeros(len(setup.x), np.int32),
         clusters=clusters,
         shape_positions=centres.astype(np.float32),
         shape_quats=quats.astype(np.float32),
-        shape_half_extents=half_extents.astype(np.float32),
+        shape_half_extents=shape_half_extents(env, {}, 2).astype(np.float32),
         attrs={
-            **params,
+            **setup.params,
             "dim_x": dims[0],
             "dim_y": dims[1],
             "dim_z": dims[2],
-            **_per_grip("grip_offset", offsets),
-            **_per_grip("grip_angle", angles),
-            **_per_grip("grip_gap", gaps),
+            **_per_grip("grip_offset", list(np.hypot(grips[:, 0], grips[:, 1]))),
+            **_per_grip("grip_angle", list(np.arctan2(grips[:, 1], grips[:, 0]) % (2 * math.pi))),
+            **_per_grip("grip_gap", list(grips[:, 3])),
         },
     )
 

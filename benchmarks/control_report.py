@@ -1,0 +1,162 @@
+"""The control results as docs: per env and method the Chamfer distance to the target (mean and std
+over episodes), planning seconds per executed step, model and simulator steps; rs_to_id's estimates
+against the truth; a picture of an episode; and, with --timing, random shooting's 20 candidates rolled
+out as one batch against one after another, in one process.
+
+    python benchmarks/control_report.py --runs <dpi.control run dir> ... [--timing <ckpt> ...]
+                                        [--threads 1] [--out docs/control.md]
+
+Runs of one env (split by control.first_episode) are pooled. With --out the tables replace the
+`control` section of that Markdown file and the pictures go to docs/figures/control/.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import statistics
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from dpi.control.methods import Planner, PlanSettings
+from dpi.control.scenes import control_for
+from dpi.graph.builder import GraphBuilder
+from dpi.provenance import provenance, replace_section
+from tasks.checkpoints import load_task
+
+
+def read_runs(runs: list[Path]) -> dict[str, dict]:
+    """env -> {"episodes": [...], "commands": [...], "dirs": [...]}, from each run's episodes.jsonl."""
+    pooled: dict[str, dict] = defaultdict(lambda: {"episodes": [], "commands": [], "dirs": []})
+    for run in runs:
+        cfg = OmegaConf.load(run / ".hydra" / "config.yaml")
+        overrides = OmegaConf.load(run / ".hydra" / "overrides.yaml")
+        entry = pooled[str(cfg.env.name)]
+        entry["episodes"] += [json.loads(line) for line in (run / "episodes.jsonl").read_text().splitlines()]
+        # the checkpoint's path is the user's own: name what it is instead
+        kept = [
+            "ckpt=<run>/checkpoints/best.ckpt" if o.startswith("ckpt=") else o
+            for o in overrides
+            if not o.startswith(("paths.", "hydra."))
+        ]
+        entry["commands"].append("python -m dpi.control " + " ".join(kept))
+        entry["dirs"].append(run)
+    return pooled
+
+
+def method_table(episodes: list[dict]) -> list[str]:
+    methods = list(episodes[0]["methods"])
+    lines = [
+        "| method | Chamfer distance | ± std | plan seconds per executed step | model steps | simulator steps |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for method in methods:
+        runs = [e["methods"][method] for e in episodes]
+        chamfer = [r["chamfer"] for r in runs]
+        lines.append(
+            f"| {method} | {np.mean(chamfer):.4f} | {np.std(chamfer):.4f} | "
+            f"{np.mean([r['plan_seconds_per_step'] for r in runs]):.2f} | "
+            f"{np.mean([r['model_steps'] for r in runs]):.0f} | {np.mean([r['sim_steps'] for r in runs]):.0f} |"
+        )
+    return lines
+
+
+def identification_table(episodes: list[dict], ranges: dict[str, tuple[float, float]]) -> list[str]:
+    """Per parameter: the mean absolute error of the final estimate and of the starting guess (the
+    middle of the range), as a fraction of the range."""
+    lines = ["| parameter | estimate error | starting guess error | episodes |", "| --- | --- | --- | --- |"]
+    for name, (low, high) in ranges.items():
+        truth = np.array([e["truth"][name] for e in episodes])
+        estimate = np.array([e["methods"]["rs_to_id"]["estimate"][name] for e in episodes])
+        guess = (low + high) / 2
+        span = high - low
+        lines.append(
+            f"| {name} | {np.abs(estimate - truth).mean() / span:.3f} | "
+            f"{np.abs(guess - truth).mean() / span:.3f} | {len(episodes)} |"
+        )
+    return lines
+
+
+def time_candidates(ckpt: Path, repeats: int) -> dict:
+    """Random shooting's candidate rollouts over the whole horizon: one batch against one by one."""
+    task = load_task(ckpt)
+    env = OmegaConf.create(dict(task.hparams.env))
+    control = control_for(
+        env, OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "control_env" / f"{env.name}.yaml")
+    )
+    model = task.model
+    planner = Planner(model, GraphBuilder(model.scene, "kdtree", **model.graph_settings), control, PlanSettings())
+    episode = control.start(np.random.default_rng(0))
+    structure = planner.structure(episode)
+    plans = control.sample(episode, np.random.default_rng(1), 20)
+    params = planner.true_params(episode)
+    seconds = {1: [], 20: []}
+    with torch.no_grad():
+        for _ in range(repeats):
+            for batch in (1, 20):
+                planner.settings.batch = batch
+                began = time.perf_counter()
+                planner.final_positions(episode, structure, plans, params)
+                seconds[batch].append(time.perf_counter() - began)
+    steps = control.steps_left(episode)
+    one, batched = statistics.median(seconds[1]), statistics.median(seconds[20])
+    return {"env": env.name, "steps": steps, "particles": len(episode.x), "one": one, "batched": batched}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--runs", type=Path, nargs="+", required=True)
+    parser.add_argument("--timing", type=Path, nargs="*", default=[])
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    pooled = read_runs(args.runs)
+    figures = args.out.parent / "figures" / "control" if args.out else None
+    body = []
+    for env, entry in sorted(pooled.items()):
+        episodes = entry["episodes"]
+        body += [f"### {env}: {len(episodes)} episodes", "", *[f"- `{c}`" for c in entry["commands"]], ""]
+        body += method_table(episodes) + [""]
+        if "rs_to_id" in episodes[0]["methods"]:
+            cfg = OmegaConf.load(entry["dirs"][0] / ".hydra" / "config.yaml")
+            ranges = {name: tuple(bounds) for name, bounds in cfg.env.physical_params.items()}
+            body += ["rs_to_id's parameter estimates (mean absolute error over episodes, fractions of the range):", ""]
+            body += identification_table(episodes, ranges) + [""]
+        picture = entry["dirs"][0] / f"episode_{episodes[0]['episode']}.png"
+        if figures and picture.is_file():
+            figures.mkdir(parents=True, exist_ok=True)
+            shutil.copy(picture, figures / f"{env}.png")
+            body += [f"![{env}: start, target and each method's result](figures/control/{env}.png)", ""]
+    if args.timing:
+        body += [
+            "### Random shooting's candidates: one batch against one by one",
+            "",
+            "| env | particles | steps | 20 one by one (s) | 20 as one batch (s) | batch speed-up |",
+            "| --- | --- | --- | --- | --- | --- |",
+        ]
+        for ckpt in args.timing:
+            t = time_candidates(ckpt, args.repeats)
+            body.append(
+                f"| {t['env']} | {t['particles']} | {t['steps']} | {t['one']:.1f} | {t['batched']:.1f} | "
+                f"{t['one'] / t['batched']:.2f}x |"
+            )
+        body.append("")
+    command = "python benchmarks/control_report.py --runs <run dirs>" + (
+        " --timing <checkpoints>" if args.timing else ""
+    )
+    text = "\n".join([provenance(command, args.threads), "", *body])
+    print(text)
+    if args.out:
+        replace_section(args.out, "control", text)
+
+
+if __name__ == "__main__":
+    main()

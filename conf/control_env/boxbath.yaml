@@ -1,0 +1,3 @@
+# @package control
+# boxbath has no kinematic shape to control: dpi.control stops with an error naming env.
+methods: []

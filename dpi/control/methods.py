@@ -1,0 +1,234 @@
+"""Planning with the learned model (the paper's control section and its Algorithm 1).
+
+- `random`: one plan from the sampler, the floor.
+- `rs`: random shooting: `samples` plans, keep the one whose model rollout ends closest to the target.
+- `rs_to`: then trajectory optimisation: RMSprop on the plan through the model.
+- `rs_to_mpc`: execute the plan up to the next re-planning point in the simulator, observe, optimise
+  the rest of the plan from there (warm-started), to the end.
+- `rs_to_id`: `rs_to_mpc` with the physical parameters unknown: they start in the middle of their
+  range and are re-estimated after each executed part, by gradient descent on the model's one-step
+  prediction error against what the simulator did.
+
+The score is the Chamfer distance between what the simulator made of the plan and the target.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from dpi.control.episode import Episode
+from dpi.control.plan_rollout import rollout_plans
+from dpi.errors import ConfigError
+from dpi.graph.builder import GraphBuilder
+from dpi.metrics import chamfer_distance
+
+METHODS = ("random", "rs", "rs_to", "rs_to_mpc", "rs_to_id")
+
+
+@dataclass
+class PlanSettings:
+    samples: int = 20  # random shooting's candidates
+    iterations: int = 10  # trajectory optimisation's RMSprop steps per (re-)plan
+    lr: float = 0.003
+    replan_every: int = 10  # frames (FluidShake) or grips (RiceGrip) between re-plans
+    id_iterations: int = 10  # parameter estimation's Adam steps after each executed part
+    id_lr: float = 0.05
+    batch: int = 1  # candidates per model call (20 in one batch is slower than one by one on a CPU: docs/control.md)
+
+
+@dataclass
+class Outcome:
+    """One method on one episode."""
+
+    result: np.ndarray  # (N, 3) the simulator's final positions
+    chamfer: float
+    plan_seconds: float
+    model_steps: int  # candidate-steps through the model (forward passes of one candidate's graph)
+    sim_steps: int
+    params: dict[str, float] = field(default_factory=dict)  # rs_to_id: the final estimate
+
+
+class Planner:
+    """Plans for one scene's control (`dpi.control.scenes`) with a learned model."""
+
+    def __init__(self, model: torch.nn.Module, builder: GraphBuilder, control, settings: PlanSettings):
+        self.model, self.builder, self.control, self.settings = model.eval(), builder, control, settings
+        self.history = model.scene.history
+        self.model_steps = 0
+        self._plans: dict = {}
+        self._origin: Episode | None = None
+        for p in model.parameters():
+            p.requires_grad_(False)
+
+    # The model side -----------------------------------------------------------------------------
+
+    def structure(self, episode: Episode):
+        return self.builder.structure(
+            episode.positions[0],
+            episode.material,
+            np.zeros(len(episode.x), np.int64),
+            episode.clusters,
+            episode.half_extents,
+            where="control episode",
+        )
+
+    def true_params(self, episode: Episode) -> torch.Tensor:
+        """The episode's physical parameters, scaled as the model reads them. Shapes: (1, P)."""
+        return self.builder.physical_params(episode.attrs, where="control episode")
+
+    def final_positions(self, episode: Episode, structure, plans: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
+        """The model's prediction of where the particles end under each plan. Shapes: (K, ...) -> (K, N, 3)."""
+        window, rest_window = episode.window(self.history)
+        shapes, quats = self.control.shape_path(episode, plans, self.history)
+        self.model_steps += len(plans) * (shapes.shape[1] - self.history - 1)
+        params = params.expand(len(plans), -1)
+        size = max(int(self.settings.batch), 1)
+        chunks = [
+            rollout_plans(
+                self.model,
+                self.builder,
+                structure,
+                window,
+                rest_window,
+                shapes[i : i + size],
+                quats[i : i + size],
+                params[i : i + size],
+            )
+            for i in range(0, len(plans), size)
+        ]
+        return torch.cat(chunks)
+
+    def losses(self, episode, structure, plans, params, target: torch.Tensor) -> torch.Tensor:
+        """Shapes: plans (K, ...) -> (K,) Chamfer distances of the predicted ends to the target."""
+        return chamfer_distance(
+            self.final_positions(episode, structure, plans, params), target.expand(len(plans), -1, -1)
+        )
+
+    # Planning -----------------------------------------------------------------------------------
+
+    def random_shooting(self, episode, structure, rng, params, target) -> torch.Tensor:
+        plans = self.control.sample(episode, rng, self.settings.samples)
+        with torch.no_grad():
+            losses = self.losses(episode, structure, plans, params, target)
+        return plans[int(torch.argmin(losses))]
+
+    def optimise(self, episode, structure, plan, params, target) -> torch.Tensor:
+        """RMSprop on one plan through the model; the best plan seen (by the model) is kept."""
+        plan = plan.clone().requires_grad_(True)
+        optimiser = torch.optim.RMSprop([plan], lr=self.settings.lr)
+        best, best_loss = plan.detach().clone(), float("inf")
+        for _ in range(self.settings.iterations):
+            loss = self.losses(episode, structure, plan[None], params, target)[0]
+            if loss.item() < best_loss:
+                best, best_loss = plan.detach().clone(), loss.item()
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            with torch.no_grad():
+                plan.copy_(self.control.clip(plan))
+        with torch.no_grad():
+            if float(self.losses(episode, structure, plan[None], params, target)[0]) < best_loss:
+                best = plan.detach().clone()
+        return best
+
+    def estimate(self, episode: Episode, structure, params: torch.Tensor, since: int) -> torch.Tensor:
+        """Physical parameters (scaled to [0, 1]) under which the model, rolled out over what the
+        simulator executed since recorded frame `since`, ends where the simulator did: Adam from the
+        current estimate; the estimate with the smallest error seen is kept. Shapes: (1, P) -> (1, P)."""
+        last = len(episode.positions) - 1
+        window, rest_window = episode.window(self.history, at=since)
+        shapes, quats = episode.shape_window(self.history, at=since, until=last)
+        truth = torch.from_numpy(episode.x).float()
+        estimate = params.clone().requires_grad_(True)
+        optimiser = torch.optim.Adam([estimate], lr=self.settings.id_lr)
+        best, best_loss = params.clone(), float("inf")
+        for _ in range(self.settings.id_iterations):
+            final = rollout_plans(
+                self.model, self.builder, structure, window, rest_window, shapes[None], quats[None], estimate
+            )
+            self.model_steps += last - since
+            loss = ((final[0] - truth) ** 2).sum(-1).mean()
+            if loss.item() < best_loss:
+                best, best_loss = estimate.detach().clone(), loss.item()
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            with torch.no_grad():
+                estimate.clamp_(0.0, 1.0)
+        return best
+
+    # Methods ------------------------------------------------------------------------------------
+
+    def run(self, method: str, start: Episode, target: np.ndarray, seed: int) -> Outcome:
+        """One method on a copy of the episode's start. `seed` draws the candidates."""
+        if method not in METHODS:
+            raise ConfigError(f"control.methods: expected some of {', '.join(METHODS)}, got {method!r}")
+        if method == "rs_to_id" and not self.control.physical_params:
+            raise ConfigError(f"control.methods: rs_to_id needs physical parameters; {self.control.name} has none")
+        if start is not self._origin:  # plans are shared among the methods of one start only
+            self._plans, self._origin = {}, start
+        episode = start.copy()
+        steps_before = episode.sim_steps
+        structure = self.structure(episode)
+        target_t = torch.from_numpy(target).float()
+        params = self.true_params(episode)
+        if method == "rs_to_id":
+            params = torch.full_like(params, 0.5)  # unknown: the middle of their range
+        stage = {"random": "random", "rs": "rs"}.get(method, "rs_to")
+        plan, planning, self.model_steps = self._open_loop(stage, episode, structure, seed, params, target_t)
+        if method in ("rs_to_mpc", "rs_to_id"):
+            seconds, params = self._closed_loop(episode, structure, plan, params, target_t, method == "rs_to_id")
+            planning += seconds
+        else:
+            self.control.execute_steps(episode, plan, self.control.steps_left(episode))
+        result = episode.x.astype(np.float32)
+        chamfer = float(chamfer_distance(torch.from_numpy(result), target_t))
+        estimate = self._named(params) if method == "rs_to_id" else {}
+        sim_steps = episode.sim_steps - steps_before
+        return Outcome(result, chamfer, planning / max(sim_steps, 1), self.model_steps, sim_steps, estimate)
+
+    def _open_loop(self, stage, episode, structure, seed, params, target) -> tuple[torch.Tensor, float, int]:
+        """The plan made before anything is executed: a sample (`random`), random shooting (`rs`), then
+        trajectory optimisation (`rs_to`); -> plan, seconds, model steps. Methods that share a stage on
+        one start, with the same seed and parameters, plan it once (`rs_to` goes on from `rs`'s plan)."""
+        key = (seed, tuple(params.flatten().tolist()), stage)
+        if key not in self._plans:
+            rng = np.random.default_rng(seed)
+            self.model_steps, began = 0, time.perf_counter()
+            if stage == "random":
+                plan = self.control.sample(episode, rng, 1)[0]
+                self._plans[key] = (plan, 0.0, 0)
+            elif stage == "rs":
+                plan = self.random_shooting(episode, structure, rng, params, target)
+                self._plans[key] = (plan, time.perf_counter() - began, self.model_steps)
+            else:
+                plan, seconds, steps = self._open_loop("rs", episode, structure, seed, params, target)
+                self.model_steps, began = 0, time.perf_counter()
+                plan = self.optimise(episode, structure, plan, params, target)
+                self._plans[key] = (plan, seconds + time.perf_counter() - began, steps + self.model_steps)
+        return self._plans[key]
+
+    def _closed_loop(self, episode, structure, plan, params, target, identify: bool) -> tuple[float, torch.Tensor]:
+        """Algorithm 1 from the first plan: execute to the next re-planning point, observe, (estimate
+        the parameters,) re-optimise the rest of the plan. -> seconds spent planning, the parameters."""
+        seconds, since = 0.0, episode.frame + episode.start_frame
+        for point in self.control.replan_points(self.settings.replan_every):
+            plan = self.control.execute_steps(episode, plan, point - episode.frame)
+            began = time.perf_counter()
+            if identify:
+                params = self.estimate(episode, structure, params, since=since)
+            since = episode.frame + episode.start_frame
+            plan = self.optimise(episode, structure, plan, params, target)
+            seconds += time.perf_counter() - began
+        self.control.execute_steps(episode, plan, self.control.steps_left(episode))
+        return seconds, params
+
+    def _named(self, params: torch.Tensor) -> dict[str, float]:
+        out = {}
+        for (name, low, high), value in zip(self.builder.scene.physical_params, params[0].tolist()):
+            out[name] = low + value * (high - low)
+        return out
