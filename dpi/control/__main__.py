@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import time
-from pathlib import Path
 
 import hydra
 import numpy as np
@@ -78,6 +77,7 @@ def control(cfg: DictConfig) -> dict:
                     "plan_seconds_per_step": outcome.plan_seconds,
                     "model_steps": outcome.model_steps,
                     "sim_steps": outcome.sim_steps,
+                    "predicted_chamfer": outcome.predicted,
                     "seconds": time.perf_counter() - began,
                     **({"estimate": outcome.params} if outcome.params else {}),
                 }
@@ -87,7 +87,7 @@ def control(cfg: DictConfig) -> dict:
             log.write(json.dumps(json_safe(record)) + "\n")
             log.flush()
             if c.figures:
-                title = f"{env.name} episode {k}: {Path(str(cfg.ckpt)).name}"
+                title = f"{env.name} episode {k}: {task.hparams.model['name']} checkpoint, seed {c.seed}"
                 write_episode_figure(run_dir / f"episode_{k}.png", env.name, start.x, target, results, title)
             per_method.setdefault("_truth", []).append(record["truth"])
     bar.close()

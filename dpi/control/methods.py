@@ -50,6 +50,7 @@ class Outcome:
     model_steps: int  # candidate-steps through the model (forward passes of one candidate's graph)
     sim_steps: int
     params: dict[str, float] = field(default_factory=dict)  # rs_to_id: the final estimate
+    predicted: float | None = None  # the Chamfer distance the model predicted (at the last plan); random: none
 
 
 class Planner:
@@ -110,14 +111,17 @@ class Planner:
 
     # Planning -----------------------------------------------------------------------------------
 
-    def random_shooting(self, episode, structure, rng, params, target) -> torch.Tensor:
+    def random_shooting(self, episode, structure, rng, params, target) -> tuple[torch.Tensor, float]:
+        """The sampled plan the model predicts to end closest to the target, and that distance."""
         plans = self.control.sample(episode, rng, self.settings.samples)
         with torch.no_grad():
             losses = self.losses(episode, structure, plans, params, target)
-        return plans[int(torch.argmin(losses))]
+        best = int(torch.argmin(losses))
+        return plans[best], float(losses[best])
 
-    def optimise(self, episode, structure, plan, params, target) -> torch.Tensor:
-        """RMSprop on one plan through the model; the best plan seen (by the model) is kept."""
+    def optimise(self, episode, structure, plan, params, target) -> tuple[torch.Tensor, float]:
+        """RMSprop on one plan through the model; the best plan seen (by the model) is kept, with the
+        distance to the target the model predicts for it."""
         plan = plan.clone().requires_grad_(True)
         optimiser = torch.optim.RMSprop([plan], lr=self.settings.lr)
         best, best_loss = plan.detach().clone(), float("inf")
@@ -131,9 +135,10 @@ class Planner:
             with torch.no_grad():
                 plan.copy_(self.control.clip(plan))
         with torch.no_grad():
-            if float(self.losses(episode, structure, plan[None], params, target)[0]) < best_loss:
-                best = plan.detach().clone()
-        return best
+            loss = float(self.losses(episode, structure, plan[None], params, target)[0])
+        if loss < best_loss:
+            best, best_loss = plan.detach().clone(), loss
+        return best, best_loss
 
     def estimate(self, episode: Episode, structure, params: torch.Tensor, since: int) -> torch.Tensor:
         """Physical parameters (scaled to [0, 1]) under which the model, rolled out over what the
@@ -179,53 +184,57 @@ class Planner:
         if method == "rs_to_id":
             params = torch.full_like(params, 0.5)  # unknown: the middle of their range
         stage = {"random": "random", "rs": "rs"}.get(method, "rs_to")
-        plan, planning, self.model_steps = self._open_loop(stage, episode, structure, seed, params, target_t)
+        plan, planning, self.model_steps, predicted = self._open_loop(stage, episode, structure, seed, params, target_t)
         if method in ("rs_to_mpc", "rs_to_id"):
-            seconds, params = self._closed_loop(episode, structure, plan, params, target_t, method == "rs_to_id")
+            seconds, params, last = self._closed_loop(episode, structure, plan, params, target_t, method == "rs_to_id")
             planning += seconds
+            predicted = last if last is not None else predicted
         else:
             self.control.execute_steps(episode, plan, self.control.steps_left(episode))
         result = episode.x.astype(np.float32)
         chamfer = float(chamfer_distance(torch.from_numpy(result), target_t))
         estimate = self._named(params) if method == "rs_to_id" else {}
         sim_steps = episode.sim_steps - steps_before
-        return Outcome(result, chamfer, planning / max(sim_steps, 1), self.model_steps, sim_steps, estimate)
+        return Outcome(result, chamfer, planning / max(sim_steps, 1), self.model_steps, sim_steps, estimate, predicted)
 
-    def _open_loop(self, stage, episode, structure, seed, params, target) -> tuple[torch.Tensor, float, int]:
+    def _open_loop(self, stage, episode, structure, seed, params, target) -> tuple:
         """The plan made before anything is executed: a sample (`random`), random shooting (`rs`), then
-        trajectory optimisation (`rs_to`); -> plan, seconds, model steps. Methods that share a stage on
-        one start, with the same seed and parameters, plan it once (`rs_to` goes on from `rs`'s plan)."""
+        trajectory optimisation (`rs_to`); -> plan, seconds, model steps, the predicted distance.
+        Methods that share a stage on one start, with the same seed and parameters, plan it once
+        (`rs_to` goes on from `rs`'s plan)."""
         key = (seed, tuple(params.flatten().tolist()), stage)
         if key not in self._plans:
             rng = np.random.default_rng(seed)
             self.model_steps, began = 0, time.perf_counter()
             if stage == "random":
                 plan = self.control.sample(episode, rng, 1)[0]
-                self._plans[key] = (plan, 0.0, 0)
+                self._plans[key] = (plan, 0.0, 0, None)
             elif stage == "rs":
-                plan = self.random_shooting(episode, structure, rng, params, target)
-                self._plans[key] = (plan, time.perf_counter() - began, self.model_steps)
+                plan, predicted = self.random_shooting(episode, structure, rng, params, target)
+                self._plans[key] = (plan, time.perf_counter() - began, self.model_steps, predicted)
             else:
-                plan, seconds, steps = self._open_loop("rs", episode, structure, seed, params, target)
+                plan, seconds, steps, _ = self._open_loop("rs", episode, structure, seed, params, target)
                 self.model_steps, began = 0, time.perf_counter()
-                plan = self.optimise(episode, structure, plan, params, target)
-                self._plans[key] = (plan, seconds + time.perf_counter() - began, steps + self.model_steps)
+                plan, predicted = self.optimise(episode, structure, plan, params, target)
+                seconds += time.perf_counter() - began
+                self._plans[key] = (plan, seconds, steps + self.model_steps, predicted)
         return self._plans[key]
 
-    def _closed_loop(self, episode, structure, plan, params, target, identify: bool) -> tuple[float, torch.Tensor]:
+    def _closed_loop(self, episode, structure, plan, params, target, identify: bool) -> tuple:
         """Algorithm 1 from the first plan: execute to the next re-planning point, observe, (estimate
-        the parameters,) re-optimise the rest of the plan. -> seconds spent planning, the parameters."""
-        seconds, since = 0.0, episode.frame + episode.start_frame
+        the parameters,) re-optimise the rest of the plan. -> seconds spent planning, the parameters,
+        the distance predicted at the last re-plan."""
+        seconds, since, predicted = 0.0, episode.frame + episode.start_frame, None
         for point in self.control.replan_points(self.settings.replan_every):
             plan = self.control.execute_steps(episode, plan, point - episode.frame)
             began = time.perf_counter()
             if identify:
                 params = self.estimate(episode, structure, params, since=since)
             since = episode.frame + episode.start_frame
-            plan = self.optimise(episode, structure, plan, params, target)
+            plan, predicted = self.optimise(episode, structure, plan, params, target)
             seconds += time.perf_counter() - began
         self.control.execute_steps(episode, plan, self.control.steps_left(episode))
-        return seconds, params
+        return seconds, params, predicted
 
     def _named(self, params: torch.Tensor) -> dict[str, float]:
         out = {}
