@@ -17,7 +17,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from dpi.control.methods import METHODS, Planner, PlanSettings
+from dpi.control.methods import Planner, PlanSettings, check_methods
 from dpi.control.scenes import control_for
 from dpi.entry import finish, json_safe, output_dir
 from dpi.errors import UserError, exit_on_user_error
@@ -40,10 +40,8 @@ def control(cfg: DictConfig) -> dict:
         raise UserError(f"env={cfg.env.name}: ckpt={cfg.ckpt} is a {env.name} checkpoint")
     c = cfg.control
     methods = list(c.methods)
-    unknown = [m for m in methods if m not in METHODS]
-    if not methods or unknown:
-        raise UserError(f"control.methods: expected some of {', '.join(METHODS)}, got {methods}")
     scene = control_for(env, c)  # the checkpoint's env: the physics its data came from
+    check_methods(methods, scene)
     settings = PlanSettings(
         samples=int(c.samples),
         iterations=int(c.iterations),
@@ -58,6 +56,7 @@ def control(cfg: DictConfig) -> dict:
     run_dir = output_dir(cfg)
     episodes = range(int(c.first_episode), int(c.first_episode) + int(c.episodes))
     per_method: dict[str, list] = {m: [] for m in methods}
+    truths: list[dict] = []  # each episode's physical parameters
     bar = tqdm(total=len(episodes) * len(methods), desc=f"control {env.name}", unit="run")
     with (run_dir / "episodes.jsonl").open("w") as log:
         for k in episodes:
@@ -89,16 +88,15 @@ def control(cfg: DictConfig) -> dict:
             if c.figures:
                 title = f"{env.name} episode {k}: {task.hparams.model['name']} checkpoint, seed {c.seed}"
                 write_episode_figure(run_dir / f"episode_{k}.png", env.name, start.x, target, results, title)
-            per_method.setdefault("_truth", []).append(record["truth"])
+            truths.append(record["truth"])
     bar.close()
-    return summary(env.name, len(episodes), per_method, methods)
+    return summary(env.name, len(episodes), per_method, truths)
 
 
-def summary(env: str, episodes: int, per_method: dict[str, list], methods: list[str]) -> dict:
+def summary(env: str, episodes: int, per_method: dict[str, list], truths: list[dict]) -> dict:
     """Mean and std over episodes per method; for rs_to_id the estimates beside the truth."""
     out: dict = {"env": env, "episodes": episodes, "methods": {}}
-    for method in methods:
-        runs = per_method[method]
+    for method, runs in per_method.items():
         chamfers = [r["chamfer"] for r in runs]
         entry = {
             "chamfer": float(np.mean(chamfers)),
@@ -108,7 +106,7 @@ def summary(env: str, episodes: int, per_method: dict[str, list], methods: list[
             "sim_steps": float(np.mean([r["sim_steps"] for r in runs])),
         }
         if method == "rs_to_id":
-            entry["params"] = [{"estimate": r["estimate"], "truth": t} for r, t in zip(runs, per_method["_truth"])]
+            entry["params"] = [{"estimate": r["estimate"], "truth": t} for r, t in zip(runs, truths)]
         out["methods"][method] = entry
     return out
 

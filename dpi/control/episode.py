@@ -13,7 +13,6 @@ from typing import Any
 import numpy as np
 import torch
 
-from dpi.io.rollouts import Rollout
 from dpi.sim.solver import Boxes, Solver
 
 
@@ -87,18 +86,3 @@ class Episode:
         positions = np.stack([self.shape_positions[i] for i in chosen])
         quats = np.stack([self.shape_quats[i] for i in chosen])
         return torch.from_numpy(positions), torch.from_numpy(quats)
-
-    def recorded(self, first: int = 0) -> Rollout:
-        """Frames `first`.. of what the simulator did, as a Rollout (read like a data file's)."""
-        n = len(self.shape_positions)
-        return Rollout(
-            positions=np.stack(self.positions[first:n]),
-            rest_positions=np.stack(self.rest[first:n]) if self.plastic else None,
-            material=self.material,
-            instance=np.zeros(len(self.x), np.int32),
-            clusters=self.clusters,
-            shape_positions=np.stack(self.shape_positions[first:]),
-            shape_quats=np.stack(self.shape_quats[first:]),
-            shape_half_extents=self.half_extents.astype(np.float32),
-            attrs=self.attrs,
-        )

@@ -29,6 +29,14 @@ from dpi.metrics import chamfer_distance
 METHODS = ("random", "rs", "rs_to", "rs_to_mpc", "rs_to_id")
 
 
+def check_methods(methods: list[str], control) -> None:
+    """Raise ConfigError unless `methods` are some of METHODS that the scene's control can run."""
+    if not methods or any(m not in METHODS for m in methods):
+        raise ConfigError(f"control.methods: expected some of {', '.join(METHODS)}, got {methods}")
+    if "rs_to_id" in methods and not control.physical_params:
+        raise ConfigError(f"control.methods: rs_to_id needs physical parameters; {control.name} has none")
+
+
 @dataclass
 class PlanSettings:
     samples: int = 20  # random shooting's candidates
@@ -170,10 +178,7 @@ class Planner:
 
     def run(self, method: str, start: Episode, target: np.ndarray, seed: int) -> Outcome:
         """One method on a copy of the episode's start. `seed` draws the candidates."""
-        if method not in METHODS:
-            raise ConfigError(f"control.methods: expected some of {', '.join(METHODS)}, got {method!r}")
-        if method == "rs_to_id" and not self.control.physical_params:
-            raise ConfigError(f"control.methods: rs_to_id needs physical parameters; {self.control.name} has none")
+        check_methods([method], self.control)
         if start is not self._origin:  # plans are shared among the methods of one start only
             self._plans, self._origin = {}, start
         episode = start.copy()

@@ -5,17 +5,15 @@ physical parameters (which relations exist is not differentiated: dpi.graph.buil
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import torch
 from torch_geometric.data import Batch
 
 from dpi.graph.builder import GraphBuilder, RolloutStructure
+from dpi.io.rollouts import derive_velocities
 from dpi.rollout import predict_positions
-from dpi.state import FrameState
-
-
-def _velocities(window: torch.Tensor, dt: float) -> torch.Tensor:
-    """Shapes: (..., H + 2, N, 3) positions -> (..., N, H + 1, 3) velocities over steps t-H .. t."""
-    return ((window[..., 1:, :, :] - window[..., :-1, :, :]) / dt).transpose(-3, -2)
+from dpi.state import FrameState, advance
 
 
 def rollout_plans(
@@ -40,32 +38,44 @@ def rollout_plans(
     dt = model.scene.dt
     history = window.shape[0] - 2
     count, steps = shape_positions.shape[0], shape_positions.shape[1] - history - 1
-    positions = window[-1].expand(count, -1, -1)
-    velocities = _velocities(window, dt).expand(count, -1, -1, -1)
-    rest = rest_window[-1].expand(count, -1, -1) if rest_window is not None else None
-    rest_velocities = _velocities(rest_window, dt).expand(count, -1, -1, -1) if rest_window is not None else None
     shape_motion = (shape_positions[:, 1:] - shape_positions[:, :-1]) / dt  # (K, H + T, S, 3)
+
+    def shapes_at(c: int, k: int) -> FrameState:
+        """Plan c's shapes at frame t + k, with their motion over steps t+k-H .. t+k."""
+        return FrameState(
+            None,
+            None,
+            shape_positions=shape_positions[c, history + k],
+            shape_velocities=shape_motion[c, k : k + history + 1].transpose(0, 1),
+            shape_quats=shape_quats[c, history + k],
+        )
+
+    def particles(frames: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The window's last frame and its velocities over steps t-H .. t: (N, 3), (N, H + 1, 3)."""
+        return frames[-1], torch.from_numpy(derive_velocities(frames.numpy(), dt)[1:]).transpose(0, 1)
+
+    positions, velocities = particles(window)
+    rest, rest_velocities = particles(rest_window) if rest_window is not None else (None, None)
+    states = [
+        replace(
+            shapes_at(c, 0),
+            positions=positions,
+            velocities=velocities,
+            rest_positions=rest,
+            rest_velocities=rest_velocities,
+        )
+        for c in range(count)
+    ]
     n = structure.num_particles
+    actual = positions.expand(count, -1, -1)
     for k in range(steps):
-        graphs = []
-        for c in range(count):
-            state = FrameState(
-                positions=positions[c],
-                velocities=velocities[c],
-                shape_positions=shape_positions[c, history + k],
-                shape_velocities=shape_motion[c, k : k + history + 1].transpose(0, 1),
-                shape_quats=shape_quats[c, history + k],
-                rest_positions=None if rest is None else rest[c],
-                rest_velocities=None if rest is None else rest_velocities[c],
-            )
-            graphs.append(builder.graph(structure, state, params=params[c : c + 1]))
+        graphs = [builder.graph(structure, state, params=params[c : c + 1]) for c, state in enumerate(states)]
         graph = graphs[0] if count == 1 else Batch.from_data_list(graphs)
         actual, rest_next = predict_positions(model, graph, like=positions)
         actual = actual.reshape(count, n, 3)
-        velocities = torch.cat([velocities[:, :, 1:], ((actual - positions) / dt)[:, :, None]], 2)
-        positions = actual
-        if rest is not None:
-            rest_next = rest_next.reshape(count, n, 3)
-            rest_velocities = torch.cat([rest_velocities[:, :, 1:], ((rest_next - rest) / dt)[:, :, None]], 2)
-            rest = rest_next
-    return positions
+        rest_next = rest_next.reshape(count, n, 3) if rest_next is not None else [None] * count
+        if k + 1 < steps:
+            states = [
+                advance(state, actual[c], rest_next[c], shapes_at(c, k + 1), dt) for c, state in enumerate(states)
+            ]
+    return actual

@@ -3,8 +3,8 @@ simulator.
 
 A plan is a tensor of control numbers; `shape_path` maps plans differentiably to the shapes' poses over
 the frames still to come (as the data generator moves the shapes: one definition, in dpi.sim.scenes),
-`sample` draws plans from the generator's own sampler and `execute` runs a plan's first steps in the
-episode's simulator.
+`sample` draws plans from the generator's own sampler and `execute_steps` runs a plan's first steps in
+the episode's simulator.
 
 FluidShake: one x velocity of the box per step, clipped to the range the sampler gives.
 RiceGrip: per grip (x, z, yaw, gap) (dpi.sim.scenes.ricegrip.GRIP_FIELDS), `env.frames` frames each;
@@ -150,19 +150,17 @@ class GripControl:
             setup = ricegrip.set_up(self.env, rng, 1.0)
         else:
             setup = ricegrip.set_up_object(self.env, rng, self.object)
-        episode = Episode(
+        return Episode(
             ricegrip.solver(self.env, setup, 1.0, self.backend),
             setup.x,
             np.zeros_like(setup.x),
             ricegrip.shape_half_extents(self.env, {}, 2),
             np.full(len(setup.x), Material.PLASTIC, np.int8),
-            np.zeros(len(setup.x), np.int32),  # the roots' clusters follow
+            kmeans(setup.x.astype(np.float32), int(self.env.roots)).astype(np.int32),  # as the generator
             dict(setup.params),
             plastic=True,
             setup=setup,
         )
-        episode.clusters = kmeans(setup.x.astype(np.float32), int(self.env.roots)).astype(np.int32)
-        return episode
 
     @property
     def total_frames(self) -> int:
@@ -193,7 +191,7 @@ class GripControl:
         Shapes: plans (K, G, 4) -> positions (K, H + 1 + T, 2, 3), quats (K, H + 1 + T, 2, 4)."""
         positions, quats = ricegrip.finger_path(self.env, plans, self.frames)
         k = len(plans)
-        if episode.frame == 0 and not episode.shape_positions:  # the first grip starts now: no past poses
+        if not episode.shape_positions:  # the first grip starts now: no past poses
             return (
                 torch.cat([positions[:, :1].expand(-1, history, -1, -1), positions], 1),
                 torch.cat([quats[:, :1].expand(-1, history, -1, -1), quats], 1),
