@@ -1,7 +1,8 @@
 """Regenerate every generated table and figure in docs/ from the runs named, one command:
 
     python benchmarks/refresh_docs.py [--typed <run dir> ...] [--sweeps <sweep dir> ...]
-                                      [--reference <dir with data_<Env>>] [--threads 1] [--parts ...]
+                                      [--reference <dir with data_<Env>>] [--data <dir>] [--threads 1]
+                                      [--parts ...]
 
 - `--typed`: finished `dpi.train` runs of the envs as typed (with their constant-velocity runs):
   the `typed` table of docs/results.md (benchmarks/collect_runs.py), the long-rollout and larger-scene
@@ -10,11 +11,15 @@
   docs/results.md);
 - `--sweeps`: sweep dirs (or folders of them): the `report` section of docs/results.md (dpi.report);
 - `--reference`: the FleX rollouts: the simulator comparison of docs/simulator.md (replays and fresh
-  draws, benchmarks/compare_flex.py); videos then show FleX's rollout 0.
+  draws, benchmarks/compare_flex.py); videos then show FleX's rollout 0;
+- `speed` (with `--reference`; the typed runs' checkpoints and data where given): docs/speed.md, the
+  step times against the reference and the floor at 1 and 2 threads (benchmarks/step_speed.py on the
+  imported FleX rollouts), bf16's cost (precision.py), the scaling figure (scaling.py), rollouts
+  advanced together (batched_rollouts.py) and training throughput on `--data` (train_speed.py).
 
 Each part runs the documented command of its own script, which writes its section with the command,
-date and hardware; `--parts` picks some of typed, hard_cases, render, report, simulator (default: all
-that the given inputs allow).
+date and hardware; `--parts` picks some of typed, hard_cases, render, report, simulator, speed
+(default: all that the given inputs allow).
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from pathlib import Path
 from dpi.provenance import provenance, replace_section
 
 ROOT = Path(__file__).resolve().parents[1]
-PARTS = ("typed", "hard_cases", "render", "report", "simulator")
+PARTS = ("typed", "hard_cases", "render", "report", "simulator", "speed")
 DOCS = ROOT / "docs"
 
 
@@ -45,6 +50,23 @@ def learned_checkpoints(runs: list[Path]) -> dict[str, Path]:
         if metrics.get("checkpoint"):
             found[metrics["env"]] = Path(metrics["checkpoint"])
     return found
+
+
+def speed(reference: Path, checkpoints: dict[str, Path], data: Path) -> None:
+    out = "docs/speed.md"
+    flex_data = ROOT / "outputs" / "flex-data"
+    for env in ("fluidfall", "boxbath", "fluidshake", "ricegrip"):
+        name = {"fluidfall": "FluidFall", "boxbath": "BoxBath", "fluidshake": "FluidShake", "ricegrip": "RiceGrip"}[env]
+        regroup = "regroup={train: {from: valid, rollouts: [0, 1]}, valid: {from: valid, rollouts: [2]}}"
+        run("-m", "dpi.import_flex", f"src={reference / f'data_{name}'}", f"env={env}", f"out={flex_data}", regroup)
+    run("benchmarks/step_speed.py", "--data", str(flex_data), "--steps", "15", "--threads", "1", "2", "--out", out)
+    ckpts = [str(c) for c in checkpoints.values()]
+    run("benchmarks/precision.py", "--reference", str(reference), "--checkpoints", *ckpts, "--out", out)
+    run("benchmarks/scaling.py", "--out", out, "--figure", "docs/figures/scaling.png")
+    if ckpts:
+        run("benchmarks/batched_rollouts.py", "--checkpoints", *ckpts, "--out", out)
+    if ckpts:
+        run("benchmarks/train_speed.py", "--data", str(data), "--envs", *sorted(checkpoints), "--out", out)
 
 
 def render_videos(checkpoints: dict[str, Path], reference: Path | None, threads: int) -> None:
@@ -84,6 +106,7 @@ def main() -> None:
     parser.add_argument("--sweeps", nargs="*", type=Path, default=[])
     parser.add_argument("--reference", type=Path)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--data", type=Path, default=ROOT / "data", help="the typed runs' data dir (train_speed)")
     parser.add_argument("--parts", nargs="+", choices=PARTS, default=list(PARTS))
     args = parser.parse_args()
     parts = set(args.parts)
@@ -118,6 +141,8 @@ def main() -> None:
                 "--out",
                 "docs/simulator.md",
             )
+    if args.reference and "speed" in parts:
+        speed(args.reference, checkpoints, args.data)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-# python -m dpi.evaluate ckpt=<.ckpt> [data=<dir> | flex=true] [split=valid] [device=cpu]
+# python -m dpi.evaluate ckpt=<.ckpt> [data=<dir> | flex=true] [split=valid] [device=cpu] [precision=bf16]
 # A project checkpoint carries its env and model. An original release checkpoint (.pth) needs env=<env>
 # and the model settings it was trained with (model=dpi model.roots=...).
 defaults:
@@ -17,3 +17,4 @@ max_rollouts: null           # null: every rollout of the split
 neighbor_backend: kdtree
 device: cpu                  # where the model and its graphs run (cpu, cuda, cuda:1, ...)
 threads: 1
+precision: null              # float32 or bf16 (the propagation stages under bfloat16 autocast); null: the checkpoint's own

@@ -21,6 +21,7 @@ from dpi.evaluation import evaluate_split, is_flex_layout, load_rollouts, rollou
 from dpi.graph.builder import GraphBuilder
 from dpi.io.rollouts import RolloutSet, split_paths
 from dpi.io.stats import load_or_compute_stats
+from dpi.model.dpinet import set_precision
 from dpi.model.original import read_original_stats
 from tasks.checkpoints import load_original, load_task
 
@@ -60,6 +61,8 @@ def _data(cfg: DictConfig, env: dict) -> Path:
 def evaluate(cfg: DictConfig) -> dict:
     torch.set_num_threads(int(cfg.threads))
     model, env = _model_and_env(cfg)
+    if cfg.get("precision") is not None:
+        set_precision(model, cfg.precision)
     data = _data(cfg, env)
     builder = GraphBuilder(model.scene, cfg.neighbor_backend, **model.graph_settings)
     rollouts = load_rollouts(env, data, cfg.split)

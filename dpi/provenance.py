@@ -21,7 +21,7 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def hardware(threads: int | None = None) -> str:
+def hardware(threads: int | str | None = None) -> str:
     """`<CPU model>, <n> threads` (torch's thread count unless given), and the GPU where one is used."""
     count = threads if threads is not None else torch.get_num_threads()
     text = f"{cpu_model()}, {count} thread{'' if count == 1 else 's'}"
@@ -30,7 +30,7 @@ def hardware(threads: int | None = None) -> str:
     return text
 
 
-def provenance(command: str | None = None, threads: int | None = None) -> str:
+def provenance(command: str | None = None, threads: int | str | None = None) -> str:
     """One Markdown line: the command that made a figure, today's date and the hardware."""
     command = command or " ".join(["python", *sys.argv])
     return f"Made by `{command}` on {datetime.date.today().isoformat()}, {hardware(threads)}."

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 import torch
+from torch.utils.flop_counter import FlopCounterMode
 from torch_geometric.data import Batch
 
 from dpi.errors import ConfigError
@@ -10,6 +11,9 @@ from dpi.io.rollouts import RolloutFile, RolloutSet
 from dpi.io.stats import load_or_compute_stats
 from dpi.materials import Material
 from dpi.metrics import rollout_metrics
+from dpi.model import fused
+from dpi.model.dpinet import set_precision
+from dpi.model.flops import step_products
 from dpi.model.motion import next_positions, velocity_targets
 from dpi.model.normalizer import Normalizer
 from dpi.model.original import load_original_checkpoint, read_original_stats
@@ -283,12 +287,67 @@ def test_a_diverging_rollout_stops_alone_in_a_batch(simulated_data):
     np.testing.assert_allclose(kept.positions, alone.positions, rtol=0, atol=1e-5)
 
 
+@pytest.mark.parametrize("grad", [False, True], ids=["fused kernels", "autograd path"])
 @pytest.mark.parametrize("env", ENVS)
-def test_the_reference_stage_computes_what_the_fast_stage_does(env, simulated_data):
+def test_the_reference_stage_computes_what_the_fast_stage_does(env, grad, simulated_data):
     fast = tiny_model(env, simulated_data).eval()
     reference = tiny_model(env, simulated_data, impl="reference").eval()
     reference.load_state_dict(fast.state_dict())
     samples = samples_for(fast, simulated_data, env)
     batch = Batch.from_data_list([samples[3], samples[len(samples) // 2]])
+    with torch.set_grad_enabled(grad):
+        torch.testing.assert_close(reference(batch), fast(batch), rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("env", ["boxbath", "ricegrip"])
+def test_the_plain_message_passing_path_computes_what_the_reference_does(env, simulated_data, monkeypatch):
+    # the path other devices take (CUDA): torch-geometric's propagate over the stage's compact numbering
+    monkeypatch.setattr(fused, "usable", lambda x: False)
+    monkeypatch.setattr(fused, "effect_sums_usable", lambda x: False)
+    fast = tiny_model(env, simulated_data).eval()
+    reference = tiny_model(env, simulated_data, impl="reference").eval()
+    reference.load_state_dict(fast.state_dict())
+    batch = Batch.from_data_list([samples_for(fast, simulated_data, env)[i] for i in (2, 5)])
     with torch.no_grad():
         torch.testing.assert_close(reference(batch), fast(batch), rtol=0, atol=1e-5)
+
+
+def test_fused_effect_sums_match_the_plain_gather_and_scatter():
+    generator = torch.Generator().manual_seed(0)
+    receivers, senders, relations, width = 7, 5, 40, 16
+    receiver = torch.sort(torch.randint(0, receivers - 1, (relations,), generator=generator))[0]  # the last gets none
+    sender = torch.randint(0, senders, (relations,), generator=generator)
+    terms = [torch.randn(n, width, generator=generator) for n in (relations, receivers, senders)]
+    start = torch.cat([torch.zeros(1, dtype=torch.long), torch.bincount(receiver, minlength=receivers).cumsum(0)])
+    plain = torch.zeros(receivers, width).index_add_(
+        0, receiver, torch.relu(terms[0] + terms[1][receiver] + terms[2][sender])
+    )
+    torch.testing.assert_close(fused.effect_sums(*terms, start, sender), plain, rtol=0, atol=1e-5)
+    assert not fused.effect_sums(*terms, start, sender)[-1].any()
+
+
+@pytest.mark.parametrize("env", ENVS)
+def test_counted_matrix_products_are_the_flops_torch_counts(env, simulated_data):
+    model = tiny_model(env, simulated_data, features="original")  # relative ones add a few 3x3 rotations
+    graph = samples_for(model, simulated_data, env)[3]
+    with FlopCounterMode(display=False) as counter:
+        model(graph)  # with gradients: the plain torch operations, which the counter sees
+    assert sum(p.flops for p in step_products(model, graph)) == counter.get_total_flops()
+
+
+@pytest.mark.parametrize("env", ["fluidfall", "ricegrip"])
+def test_bf16_stages_stay_close_to_float32(env, simulated_data):
+    model = tiny_model(env, simulated_data).eval()
+    low = tiny_model(env, simulated_data, precision="bf16").eval()
+    low.load_state_dict(model.state_dict())
+    graph = samples_for(model, simulated_data, env)[3]
+    with torch.no_grad():
+        full, half = model(graph), low(graph)
+    assert half.dtype == torch.float32
+    assert 0 < (half - full).abs().max() < 0.05 * full.abs().max()
+
+
+def test_an_unknown_precision_is_refused_by_name(simulated_data):
+    model = tiny_model("fluidfall", simulated_data)
+    with pytest.raises(ConfigError, match="precision: expected one of float32, bf16, got 'fp8'"):
+        set_precision(model, "fp8")

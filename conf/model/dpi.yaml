@@ -14,6 +14,7 @@ motion_scale: per_axis       # velocities scaled per axis (the paper) or isotrop
 target: velocity             # what the predictors output: velocity (the paper) or acceleration (added to v_t)
 velocity_clip: null          # clamp normalised input velocities to +- this many standard deviations
 impl: fast                   # fast, or reference: the direct per-relation computation (same outputs, the speed baseline)
+precision: float32           # float32, or bf16: the propagation stages under bfloat16 autocast (faster on AMX CPUs and GPUs)
 relations: radius            # particle relations: radius (rebuilt each step), complete, static (HRN)
 hierarchy_all: false         # roots for every object, not only those the env marks
 max_particles: null          # refuse larger scenes (for the complete graph)

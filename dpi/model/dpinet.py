@@ -17,7 +17,17 @@ from dpi.scene import Scene
 
 HEADS = ("material", "unified")
 TARGETS = ("velocity", "acceleration")
+PRECISIONS = ("float32", "bf16")
 STAGES = {"fast": PropagationStage, "reference": ReferencePropagationStage}
+
+
+def set_precision(model: nn.Module, precision: str) -> None:
+    """Switch a DPINet's stages to float32 or bf16 (the weights stay float32)."""
+    if precision not in PRECISIONS:
+        raise ConfigError(f"precision: expected one of {', '.join(PRECISIONS)}, got {precision!r}")
+    if precision != "float32" and not isinstance(model, DPINet):
+        raise ConfigError(f"precision={precision}: applies to DPI-Net models, not {type(model).__name__}")
+    model.precision = precision
 
 
 @dataclass(frozen=True)
@@ -57,6 +67,9 @@ class DPINet(nn.Module):
     `impl`: `fast` (PropagationStage) or `reference` (ReferencePropagationStage: the direct computation,
     the same weights and outputs, the baseline for speed).
 
+    `precision`: `bf16` runs the propagation stages under bfloat16 autocast (AMX units on recent CPUs,
+    tensor cores on GPUs; docs/results.md gives its speed and error), features and heads in float32.
+
     `scene` is the env with the model's roots (`Scene.for_model`); `relations` and `max_particles` are
     what the graph builder must build for it (`graph_settings`).
 
@@ -81,6 +94,7 @@ class DPINet(nn.Module):
         motion_scale: str = "per_axis",
         velocity_clip: float | None = None,
         impl: str = "fast",
+        precision: str = "float32",
         name: str = "dpi",
     ):
         super().__init__()
@@ -91,6 +105,7 @@ class DPINet(nn.Module):
         if target not in TARGETS:
             raise ConfigError(f"model.target: expected one of {', '.join(TARGETS)}, got {target!r}")
         self.target = target
+        set_precision(self, precision)
         self.scene = scene
         # what the graph builder must build for this model (the one route these settings take)
         self.graph_settings = {"relations": relations, "max_particles": max_particles}
@@ -123,12 +138,21 @@ class DPINet(nn.Module):
         attr, state = self.featurizer.nodes(graph)
         x = torch.cat([attr, state], 1)
         h = x.new_zeros(graph.num_nodes, self.effect)
-        for spec in self.specs:
-            selected = torch.isin(graph.relation_type, torch.tensor([int(r) for r in spec.relations], device=x.device))
-            edge_index, relation_type = graph.edge_index[:, selected], graph.relation_type[selected]
+        for spec, edge_index, relation_type, receivers in self.stage_inputs(graph):
             relation_features = self.featurizer.relations(graph, attr, state, edge_index, relation_type)
-            h = self.stages[spec.name](h, x, edge_index, relation_features, self._receivers(graph, spec.receivers))
+            with torch.autocast(x.device.type, torch.bfloat16, enabled=self.precision == "bf16"):
+                h = self.stages[spec.name](h, x, edge_index, relation_features, receivers)
         return h
+
+    def stage_inputs(self, graph: ParticleGraph):
+        """Per stage, in order: its spec, relations, their types and its receiver mask.
+
+        Shapes: yields (StageSpec, (2, E_s), (E_s,), (n,) bool)."""
+        for spec in self.specs:
+            wanted = torch.tensor([int(r) for r in spec.relations], device=graph.relation_type.device)
+            selected = torch.isin(graph.relation_type, wanted)
+            receivers = self._receivers(graph, spec.receivers)
+            yield spec, graph.edge_index[:, selected], graph.relation_type[selected], receivers
 
     def _receivers(self, graph: ParticleGraph, which: str) -> torch.Tensor:
         if which == "particles":

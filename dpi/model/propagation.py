@@ -2,17 +2,72 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 from torch import nn
 from torch_geometric.nn import MessagePassing
 
+from dpi.model import fused
 
-def mlp(sizes: list[int]) -> nn.Sequential:
-    """Linear layers, each followed by a ReLU."""
-    layers: list[nn.Module] = []
-    for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
-        layers += [nn.Linear(fan_in, fan_out), nn.ReLU()]
-    return nn.Sequential(*layers)
+RELATION_CHUNK = 2048  # relations encoded at a time on the fused path
+
+
+class MLP(nn.Sequential):
+    """Linear layers, each followed by a ReLU (fused into one oneDNN call per layer where that applies)."""
+
+    def __init__(self, sizes: list[int], fuse: bool = True):
+        layers: list[nn.Module] = []
+        for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
+            layers += [nn.Linear(fan_in, fan_out), nn.ReLU()]
+        super().__init__(*layers)
+        self.fuse = fuse
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not (self.fuse and fused.usable(x)):
+            return super().forward(x)
+        for layer in self:
+            if isinstance(layer, nn.Linear):  # each is followed by a ReLU, applied in the same call
+                x = fused.linear(x, layer.weight, layer.bias, relu=True)
+        return x
+
+
+def mlp(sizes: list[int]) -> MLP:
+    return MLP(sizes)
+
+
+@dataclass(frozen=True)
+class StageRelations:
+    """One stage's relations in compact numbering: receivers and senders counted apart, relations sorted
+    by receiver, so node-wise work runs on the nodes the stage touches only (30 roots, not every node).
+
+    Shapes: receivers (R,), senders (S,) node indices; receiver (E,) in [0, R), sender (E,) in [0, S);
+    order (E,): the input relations in this order; start (R + 1,): receiver r's relations are
+    start[r]:start[r + 1].
+    """
+
+    receivers: torch.Tensor
+    senders: torch.Tensor
+    receiver: torch.Tensor
+    sender: torch.Tensor
+    order: torch.Tensor
+    start: torch.Tensor
+
+    @classmethod
+    def of(cls, edge_index: torch.Tensor, receivers: torch.Tensor) -> StageRelations:
+        """From global relations (row 0 sender, row 1 receiver) and the stage's receiver mask (n,) bool.
+        Relations whose receiver is not in the mask are dropped (their effects would be discarded)."""
+        receiver_nodes = receivers.nonzero().squeeze(1)
+        local = torch.full_like(receivers, -1, dtype=torch.long)
+        local[receiver_nodes] = torch.arange(len(receiver_nodes), device=receivers.device)
+        receiver = local[edge_index[1]]
+        kept = (receiver >= 0).nonzero().squeeze(1)
+        receiver, by_receiver = torch.sort(receiver[kept], stable=True)
+        order = kept[by_receiver]
+        sender_nodes, sender = torch.unique(edge_index[0, order], return_inverse=True)
+        counts = torch.bincount(receiver, minlength=len(receiver_nodes))
+        start = torch.cat([counts.new_zeros(1), counts.cumsum(0)])
+        return cls(receiver_nodes, sender_nodes, receiver, sender, order, start)
 
 
 class PropagationStage(MessagePassing):
@@ -51,35 +106,54 @@ class PropagationStage(MessagePassing):
         relation_features: torch.Tensor,
         receivers: torch.Tensor,
     ) -> torch.Tensor:
-        particle_code, relation_code = self.encode(x, relation_features, receivers)
+        stage = StageRelations.of(edge_index, receivers)
+        particle_code = self.particle_encoder(x.index_select(0, stage.receivers))
         # W_R [c_ij, h_i, h_j] = W_c c_ij + W_i h_i + W_j h_j: the relation code's share is fixed over the
         # steps, and the effects' shares are computed per node, then gathered per relation.
-        w_code, w_receiver, w_sender = self._split(self.relation_propagator, relation_code.shape[1])
-        relation_term = torch.addmm(self.relation_propagator.bias, relation_code, w_code.T)
+        w_code, w_receiver, w_sender = self._split(self.relation_propagator, self.relation_encoder[-2].out_features)
+        relation_term = self._relation_term(relation_features.index_select(0, stage.order), w_code)
         w_particle, w_effect = self._split(self.particle_propagator, particle_code.shape[1])
         particle_term = torch.addmm(self.particle_propagator.bias, particle_code, w_particle.T)
         for _ in range(self.steps):
-            aggregated = self.propagate(
-                edge_index, relation_term=relation_term, receiver_term=h @ w_receiver.T, sender_term=h @ w_sender.T
-            )
-            updated = torch.relu(particle_term + aggregated[receivers] @ w_effect.T + h[receivers])
-            h = h.index_put((receivers,), updated)
+            at_receivers = h.index_select(0, stage.receivers)
+            receiver_term, sender_term = at_receivers @ w_receiver.T, h.index_select(0, stage.senders) @ w_sender.T
+            aggregated = self._effect_sums(stage, relation_term, receiver_term, sender_term)
+            updated = torch.relu(torch.addmm(particle_term + at_receivers, aggregated.to(h.dtype), w_effect.T))
+            h = h.index_put((stage.receivers,), updated.to(h.dtype))
         return h
 
-    def encode(
-        self, x: torch.Tensor, relation_features: torch.Tensor, receivers: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """The receivers' codes c_i and the relations' codes c_ij, fixed over the steps.
+    def _relation_term(self, relation_features: torch.Tensor, w_code: torch.Tensor) -> torch.Tensor:
+        """W_c c_ij + b with c_ij = f_R(r_ij). Shapes: (E, relation_dim) -> (E, effect)."""
+        bias = self.relation_propagator.bias
+        if fused.usable(relation_features):
+            # in chunks, whose activations stay in cache (1.25x on 300-wide paper-size encoders); float32
+            # for the effect sums (a no-op unless under bf16 autocast)
+            parts = relation_features.split(RELATION_CHUNK)
+            return torch.cat([fused.linear(self.relation_encoder(p), w_code, bias, relu=False) for p in parts]).float()
+        return torch.addmm(bias, self.relation_encoder(relation_features), w_code.T)
 
-        Shapes: -> (receivers, particle_hidden), (E, relation_hidden)."""
-        return self.particle_encoder(x[receivers]), self.relation_encoder(relation_features)
+    def _effect_sums(
+        self, stage: StageRelations, relation_term: torch.Tensor, receiver_term: torch.Tensor, sender_term: torch.Tensor
+    ) -> torch.Tensor:
+        """sum_j e_ij per receiver. Shapes: (E, effect), (R, effect), (S, effect) -> (R, effect)."""
+        if fused.effect_sums_usable(relation_term):
+            return fused.effect_sums(relation_term, receiver_term, sender_term, stage.start, stage.sender)
+        edge_index = torch.stack([stage.sender, stage.receiver])
+        return self.propagate(
+            edge_index,
+            size=(len(stage.senders), len(stage.receivers)),
+            relation_term=relation_term,
+            receiver_term=receiver_term,
+            sender_term=sender_term,
+        )
 
     @staticmethod
     def _split(linear: nn.Linear, first: int) -> tuple[torch.Tensor, ...]:
         """Column blocks of a Linear's weight: the first `first` inputs, then equal effect-sized blocks."""
         weight = linear.weight
         effect = linear.out_features
-        return (weight[:, :first],) + tuple(weight[:, i : i + effect] for i in range(first, weight.shape[1], effect))
+        blocks = (weight[:, :first],) + tuple(weight[:, i : i + effect] for i in range(first, weight.shape[1], effect))
+        return tuple(block.contiguous() for block in blocks)  # products with column slices would copy each step
 
     def message(
         self, relation_term: torch.Tensor, receiver_term_i: torch.Tensor, sender_term_j: torch.Tensor
@@ -97,6 +171,10 @@ class ReferencePropagationStage(PropagationStage):
     Shapes: as PropagationStage.
     """
 
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.particle_encoder.fuse = self.relation_encoder.fuse = False
+
     def forward(
         self,
         h: torch.Tensor,
@@ -105,13 +183,14 @@ class ReferencePropagationStage(PropagationStage):
         relation_features: torch.Tensor,
         receivers: torch.Tensor,
     ) -> torch.Tensor:
-        particle_code, relation_code = self.encode(x, relation_features, receivers)
+        particle_code = self.particle_encoder(x[receivers])
+        relation_code = self.relation_encoder(relation_features)
         sender, receiver = edge_index
         for _ in range(self.steps):
             effects = torch.relu(self.relation_propagator(torch.cat([relation_code, h[receiver], h[sender]], 1)))
-            aggregated = torch.zeros_like(h).index_add_(0, receiver, effects)
+            aggregated = torch.zeros_like(h).index_add_(0, receiver, effects.to(h.dtype))
             updated = torch.relu(
                 self.particle_propagator(torch.cat([particle_code, aggregated[receivers]], 1)) + h[receivers]
             )
-            h = h.index_put((receivers,), updated)
+            h = h.index_put((receivers,), updated.to(h.dtype))
         return h

@@ -1,0 +1,122 @@
+"""Fused CPU kernels: the same numbers as the plain torch operations in fewer memory passes.
+
+Between DPI-Net's matrix products, time goes into memory-bound passes over per-relation tensors (bias
+copies, ReLUs, gathers, adds, the scatter sum). Two kernels remove most of them when no gradient is
+needed (rollouts, evaluation, control's random shooting), and the second in training too:
+
+- `linear`: oneDNN's linear with the bias and ReLU applied in the matrix product's epilogue
+  (`torch.ops.mkldnn._linear_pointwise`, the op inductor emits on CPU);
+- `effect_sums`: per receiver, the sum of relu(relation term + receiver term + sender term) over its
+  relations in one pass (numba, rows in parallel over the torch thread count; relations sorted by
+  receiver, so no two threads write one row), with its backward in one pass too (training uses it).
+
+`usable(x)` says when the linear applies (CPU, float32 or bf16, no gradient), `effect_sums_usable`
+when the effect sums do (CPU, float32 or float64); otherwise callers use the plain operations.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+
+import numba
+import torch
+from numba import njit, prange
+
+# numba's OpenMP layer would reset torch's OpenMP thread count on its first parallel call
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    numba.config.THREADING_LAYER = "workqueue"
+MKLDNN_LINEAR = getattr(torch.ops.mkldnn, "_linear_pointwise", None) if torch.backends.mkldnn.is_available() else None
+DTYPES = (torch.float32, torch.bfloat16)
+
+
+def usable(x: torch.Tensor) -> bool:
+    """Whether the fused kernels may replace the plain operations for this input."""
+    return MKLDNN_LINEAR is not None and x.device.type == "cpu" and x.dtype in DTYPES and not torch.is_grad_enabled()
+
+
+def linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None, relu: bool) -> torch.Tensor:
+    """x W^T + b, then ReLU where `relu`, in one oneDNN call. Shapes: x (m, in), weight (out, in) -> (m, out)."""
+    if torch.is_autocast_enabled("cpu"):  # autocast does not reach this op: cast as it would
+        x = x.to(torch.get_autocast_dtype("cpu"))
+    if weight.dtype != x.dtype:  # under bf16 autocast the input is cast, the parameters follow it
+        weight, bias = weight.to(x.dtype), None if bias is None else bias.to(x.dtype)
+    return MKLDNN_LINEAR(x, weight.contiguous(), bias, "relu" if relu else "none", [], "")
+
+
+def _effect_sums(relation_term, receiver_term, sender_term, start, sender, out):
+    for r in prange(receiver_term.shape[0]):
+        for e in range(start[r], start[r + 1]):
+            s = sender[e]
+            for f in range(out.shape[1]):
+                effect = relation_term[e, f] + receiver_term[r, f] + sender_term[s, f]
+                if effect > 0:
+                    out[r, f] += effect
+
+
+# one compiled kernel per way of running: numba's thread launch costs about 0.5 ms per call
+_EFFECT_SUMS = {"serial": njit(fastmath=True, cache=True)(_effect_sums)}
+_EFFECT_SUMS["parallel"] = njit(parallel=True, fastmath=True, cache=True)(_effect_sums)
+_NUMBA_THREADS: dict[int, int] = {}  # numba's thread count per calling thread, as last set here
+
+
+@njit(fastmath=True, cache=True)
+def _effect_sums_backward(relation_term, receiver_term, sender_term, start, sender, grad, grads):
+    # one thread: relations of different receivers share senders, whose gradient rows they add to
+    grad_relation, grad_receiver, grad_sender = grads
+    for r in range(receiver_term.shape[0]):
+        for e in range(start[r], start[r + 1]):
+            s = sender[e]
+            for f in range(grad.shape[1]):
+                g = grad[r, f] if relation_term[e, f] + receiver_term[r, f] + sender_term[s, f] > 0.0 else 0.0
+                grad_relation[e, f] = g
+                grad_receiver[r, f] += g
+                grad_sender[s, f] += g
+
+
+class EffectSums(torch.autograd.Function):
+    """sum_j relu(relation_term_ij + receiver_term_i + sender_term_j) per receiver i, forward and
+    backward in one pass each (the ReLU's mask recomputed in the backward instead of stored).
+
+    Relations are sorted by receiver: receiver r's are start[r]:start[r + 1].
+    Shapes: relation_term (E, F), receiver_term (R, F), sender_term (S, F), start (R + 1,), sender (E,)
+    -> (R, F); float32 or float64, one dtype.
+    """
+
+    @staticmethod
+    def forward(ctx, relation_term, receiver_term, sender_term, start, sender):
+        terms = [t.detach().contiguous() for t in (relation_term, receiver_term, sender_term)]
+        ctx.save_for_backward(*terms, start, sender)
+        out = torch.zeros_like(terms[1])
+        threads = min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS)
+        if threads > 1 and _NUMBA_THREADS.get(threading.get_ident()) != threads:  # asking numba costs 0.2 ms
+            numba.set_num_threads(threads)
+            _NUMBA_THREADS[threading.get_ident()] = threads
+        kernel = _EFFECT_SUMS["parallel" if threads > 1 else "serial"]
+        kernel(*(t.numpy() for t in terms), start.numpy(), sender.numpy(), out.numpy())
+        return out
+
+    @staticmethod
+    def backward(ctx, grad):
+        relation_term, receiver_term, sender_term, start, sender = ctx.saved_tensors
+        grads = tuple(torch.zeros_like(t) for t in (relation_term, receiver_term, sender_term))
+        arrays = (relation_term, receiver_term, sender_term, start, sender, grad.contiguous())
+        _effect_sums_backward(*(t.numpy() for t in arrays), tuple(g.numpy() for g in grads))
+        return (*grads, None, None)
+
+
+def effect_sums_usable(relation_term: torch.Tensor) -> bool:
+    return relation_term.device.type == "cpu" and relation_term.dtype in (torch.float32, torch.float64)
+
+
+def effect_sums(
+    relation_term: torch.Tensor,
+    receiver_term: torch.Tensor,
+    sender_term: torch.Tensor,
+    start: torch.Tensor,
+    sender: torch.Tensor,
+) -> torch.Tensor:
+    """EffectSums with the three terms in one dtype (bf16 ones as float32)."""
+    dtype = torch.float64 if relation_term.dtype == torch.float64 else torch.float32
+    terms = [t.to(dtype) for t in (relation_term, receiver_term, sender_term)]
+    return EffectSums.apply(*terms, start, sender)
