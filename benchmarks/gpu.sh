@@ -17,7 +17,7 @@ data="$out/flex-data"
 mkdir -p "$out"
 if [ "$device" != cpu ]; then nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$out/device.txt"; fi
 for env in fluidfall boxbath fluidshake ricegrip; do
-  name=$(python -c "print({'fluidfall': 'FluidFall', 'boxbath': 'BoxBath', 'fluidshake': 'FluidShake', 'ricegrip': 'RiceGrip'}['$env'])")
+  name=$(python -c "from omegaconf import OmegaConf; print(OmegaConf.load('conf/env/$env.yaml').original_layout.name)")
   python -m dpi.import_flex src="$reference/data_$name" env="$env" out="$data" hydra.run.dir="$out/import" \
     "regroup={train: {from: valid, rollouts: [0, 1]}, valid: {from: valid, rollouts: [2]}}" > /dev/null
 done

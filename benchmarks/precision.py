@@ -12,13 +12,12 @@ With `--out` the table replaces the `precision` section of that Markdown file.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from hydra import compose, initialize_config_dir
 
 from dpi.evaluate import evaluate
-from dpi.provenance import provenance, replace_section
+from dpi.provenance import provenance, replace_section, shown_command
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 RELEASED = "checkpoints/FluidFall_net_epoch_12_iter_180000.pth"
@@ -76,9 +75,9 @@ def main() -> None:
         )
         print(lines[-1], flush=True)
     if args.out:
-        shown = ["<reference dir>" if before == "--reference" else arg for before, arg in zip(sys.argv, sys.argv[1:])]
-        shown = [arg if not arg.endswith(".ckpt") else f"<{Path(arg).parent.parent.name}>" for arg in shown]
-        command = " ".join(["python benchmarks/precision.py", *shown])
+        command = shown_command("benchmarks/precision.py", {"--reference": "<reference dir>"})
+        # each checkpoint as its run's name
+        command = " ".join(f"<{Path(a).parent.parent.name}>" if a.endswith(".ckpt") else a for a in command.split(" "))
         replace_section(args.out, "precision", provenance(command, args.threads) + "\n\n" + "\n".join(lines))
 
 

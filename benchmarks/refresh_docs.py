@@ -30,6 +30,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+from omegaconf import OmegaConf
+
+from dpi.evaluation import flex_dir
 from dpi.provenance import provenance, replace_section
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -55,17 +58,16 @@ def learned_checkpoints(runs: list[Path]) -> dict[str, Path]:
 def speed(reference: Path, checkpoints: dict[str, Path], data: Path) -> None:
     out = "docs/speed.md"
     flex_data = ROOT / "outputs" / "flex-data"
+    regroup = "regroup={train: {from: valid, rollouts: [0, 1]}, valid: {from: valid, rollouts: [2]}}"
     for env in ("fluidfall", "boxbath", "fluidshake", "ricegrip"):
-        name = {"fluidfall": "FluidFall", "boxbath": "BoxBath", "fluidshake": "FluidShake", "ricegrip": "RiceGrip"}[env]
-        regroup = "regroup={train: {from: valid, rollouts: [0, 1]}, valid: {from: valid, rollouts: [2]}}"
-        run("-m", "dpi.import_flex", f"src={reference / f'data_{name}'}", f"env={env}", f"out={flex_data}", regroup)
+        src = flex_dir(reference, OmegaConf.load(ROOT / "conf" / "env" / f"{env}.yaml"))
+        run("-m", "dpi.import_flex", f"src={src}", f"env={env}", f"out={flex_data}", regroup)
     run("benchmarks/step_speed.py", "--data", str(flex_data), "--steps", "15", "--threads", "1", "2", "--out", out)
     ckpts = [str(c) for c in checkpoints.values()]
     run("benchmarks/precision.py", "--reference", str(reference), "--checkpoints", *ckpts, "--out", out)
     run("benchmarks/scaling.py", "--out", out, "--figure", "docs/figures/scaling.png")
     if ckpts:
         run("benchmarks/batched_rollouts.py", "--checkpoints", *ckpts, "--out", out)
-    if ckpts:
         run("benchmarks/train_speed.py", "--data", str(data), "--envs", *sorted(checkpoints), "--out", out)
 
 

@@ -15,7 +15,6 @@ Prints a Markdown table per thread count.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from functools import partial
 from pathlib import Path
@@ -33,7 +32,7 @@ from dpi.io.rollouts import RolloutSet, split_paths
 from dpi.io.stats import load_or_compute_stats
 from dpi.model.build import build_model
 from dpi.model.flops import MatrixProduct, step_products
-from dpi.provenance import provenance, replace_section
+from dpi.provenance import provenance, replace_section, shown_command
 from dpi.scene import Scene
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -153,8 +152,7 @@ def main() -> None:
             )
             print(lines[-1], flush=True)
     if args.out:
-        shown = ["<imported FleX data>" if before == "--data" else arg for before, arg in zip(sys.argv, sys.argv[1:])]
-        command = " ".join(["python benchmarks/step_speed.py", *shown])
+        command = shown_command("benchmarks/step_speed.py", {"--data": "<imported FleX data>"})
         threads = " and ".join(str(t) for t in args.threads)
         replace_section(args.out, "step_speed", provenance(command, threads) + "\n\n" + "\n".join(lines))
 

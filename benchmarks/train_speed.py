@@ -14,7 +14,6 @@ section of that Markdown file.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
@@ -25,7 +24,7 @@ from omegaconf import OmegaConf
 
 from dpi.io.rollouts import RolloutSet, split_paths
 from dpi.io.stats import load_or_compute_stats
-from dpi.provenance import provenance, replace_section
+from dpi.provenance import provenance, replace_section, shown_command
 from dpi.scene import Scene
 from tasks.dynamics import add_input_noise, pushed_forward
 
@@ -104,8 +103,7 @@ def main() -> None:
             )
             print(lines[-1], flush=True)
     if args.out:
-        shown = ["<data dir>" if before == "--data" else arg for before, arg in zip(sys.argv, sys.argv[1:])]
-        command = " ".join(["python benchmarks/train_speed.py", *shown])
+        command = shown_command("benchmarks/train_speed.py", {"--data": "<data dir>"})
         replace_section(args.out, "train_speed", provenance(command, args.threads) + "\n\n" + "\n".join(lines))
 
 

@@ -36,6 +36,13 @@ def provenance(command: str | None = None, threads: int | str | None = None) -> 
     return f"Made by `{command}` on {datetime.date.today().isoformat()}, {hardware(threads)}."
 
 
+def shown_command(script: str, placeholders: dict[str, str]) -> str:
+    """`python <script>` with this process's arguments, the value after each flag in `placeholders`
+    written as its placeholder (a path on one machine means nothing in the docs)."""
+    shown = [placeholders.get(before, arg) for before, arg in zip(sys.argv, sys.argv[1:])]
+    return " ".join(["python", script, *shown])
+
+
 def replace_section(path: Path, name: str, body: str) -> None:
     """Put `body` between the `<!-- name:begin -->` and `<!-- name:end -->` lines of a Markdown file
     (appended at the end when the markers are not there yet); the rest of the file is kept."""

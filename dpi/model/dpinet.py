@@ -68,7 +68,7 @@ class DPINet(nn.Module):
     the same weights and outputs, the baseline for speed).
 
     `precision`: `bf16` runs the propagation stages under bfloat16 autocast (AMX units on recent CPUs,
-    tensor cores on GPUs; docs/results.md gives its speed and error), features and heads in float32.
+    tensor cores on GPUs; docs/speed.md gives its speed and error), features and heads in float32.
 
     `scene` is the env with the model's roots (`Scene.for_model`); `relations` and `max_particles` are
     what the graph builder must build for it (`graph_settings`).

@@ -32,10 +32,6 @@ class MLP(nn.Sequential):
         return x
 
 
-def mlp(sizes: list[int]) -> MLP:
-    return MLP(sizes)
-
-
 @dataclass(frozen=True)
 class StageRelations:
     """One stage's relations in compact numbering: receivers and senders counted apart, relations sorted
@@ -93,8 +89,8 @@ class PropagationStage(MessagePassing):
     ):
         super().__init__(aggr="add")
         self.steps = steps
-        self.particle_encoder = mlp([node_dim, particle_hidden, particle_hidden])
-        self.relation_encoder = mlp([relation_dim, relation_hidden, relation_hidden, relation_hidden])
+        self.particle_encoder = MLP([node_dim, particle_hidden, particle_hidden])
+        self.relation_encoder = MLP([relation_dim, relation_hidden, relation_hidden, relation_hidden])
         self.relation_propagator = nn.Linear(relation_hidden + 2 * effect, effect)
         self.particle_propagator = nn.Linear(particle_hidden + effect, effect)
 
