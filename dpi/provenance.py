@@ -24,7 +24,7 @@ def cpu_model() -> str:
 def hardware(threads: int | str | None = None) -> str:
     """`<CPU model>, <n> threads` (torch's thread count unless given), and the GPU where one is used."""
     count = threads if threads is not None else torch.get_num_threads()
-    text = f"{cpu_model()}, {count} thread{'' if count == 1 else 's'}"
+    text = f"{cpu_model()}, {count} thread{'' if str(count) == '1' else 's'}"  # count may be "1 and 2"
     if torch.cuda.is_available():
         text += f"; GPU {torch.cuda.get_device_name(0)}"
     return text
