@@ -4,11 +4,12 @@
     python benchmarks/hard_cases.py --checkpoints <run>/checkpoints/best.ckpt ... [--rollouts 3]
                                     [--factor 10] [--out docs/hard_cases.md]
 
-For each checkpoint (its model and statistics come with it) it simulates fresh rollouts with its env's
-sampler as `conf/env` has it (seeds 1000+i): `--factor` times the training length, and the training length with
-the larger scenes of `LARGER`; rolls the model out open loop (shapes following the simulator) and
-prints per env: the rollout MSE over the training length and over the whole long rollout, the MSE at
-1x, 2x, 5x and 10x the training length, the fraction of rollouts that diverged, and the rollout MSE of
+For each env it simulates fresh rollouts once, with its sampler as `conf/env` has it (seeds 1000+i):
+`--factor` times the training length, and the training length with the larger scenes of `LARGER`.
+Each checkpoint (its model and statistics come with it; several per env, such as seeds, share the
+scenes) rolls them out open loop (shapes following the simulator), and it prints per checkpoint: the
+rollout MSE over the training length and over the whole long rollout, the MSE at 1x, 2x, 5x and 10x
+the training length, the fraction of rollouts that diverged, and the rollout MSE of
 the larger scenes beside the training size. With `--out` the table, a plot of MSE against step and
 the command, date and hardware replace the `hard_cases:long` section of that Markdown file.
 """
@@ -94,19 +95,30 @@ def current_env(name: str) -> dict:
         return OmegaConf.to_container(compose("train", overrides=[f"env={name}"]).env, resolve=True)
 
 
-def measure(checkpoint: Path, rollouts: int, factor: int) -> dict:
+def scenes_for(name: str, rollouts: int, factor: int) -> dict:
+    """An env's test scenes, simulated once for every checkpoint of that env: `long` (`factor` times the
+    training length) and the larger scenes of `LARGER` (`2x`, `4x`) at the training length."""
+    env = current_env(name)
+    scenes = {"env": env, "long": simulate(with_overrides(env, {"frames": int(env["frames"]) * factor}), rollouts)}
+    for k, overrides in enumerate(LARGER[name]):
+        scenes[f"{2 ** (k + 1)}x"] = simulate(with_overrides(env, overrides), rollouts)
+    return scenes
+
+
+def measure(checkpoint: Path, scenes: dict, factor: int) -> dict:
     task = load_task(checkpoint)
-    env, model = current_env(task.hparams.env["name"]), task.model
+    env, model, long = scenes["env"], task.model, scenes["long"]
     frames = int(env["frames"])
-    long = simulate(with_overrides(env, {"frames": frames * factor}), rollouts)
     errors = per_step_errors(model, long)
     finite = np.isfinite(errors).all(1)
     mean = errors.mean(0)  # +inf where any rollout diverged
     out = {
         "env": env["name"],
+        "seed": seed_of(checkpoint),
         "checkpoint": str(checkpoint),
         "particles": long[0].positions.shape[1],
         "frames": frames,
+        "rollouts": len(long),
         "per_step": mean,
         "mse_trained_length": float(errors[:, 1:frames].mean()),
         "mse_long": float(errors[:, 1:].mean()),
@@ -116,13 +128,16 @@ def measure(checkpoint: Path, rollouts: int, factor: int) -> dict:
     # The training size is the long rollouts' first `frames` frames: the samplers draw a scene's start
     # before its frames, so those are the frames a rollout of the training length would have.
     out["particles_1x"], out["mse_1x"] = out["particles"], out["mse_trained_length"]
-    sizes = [
-        (f"{2 ** (k + 1)}x", simulate(with_overrides(env, o), rollouts)) for k, o in enumerate(LARGER[env["name"]])
-    ]
-    for name, scenes in sizes:
-        out[f"particles_{name}"] = int(np.mean([r.positions.shape[1] for r in scenes]))
-        out[f"mse_{name}"] = float(per_step_errors(model, scenes)[:, 1:].mean())
+    for name in ("2x", "4x"):
+        out[f"particles_{name}"] = int(np.mean([r.positions.shape[1] for r in scenes[name]]))
+        out[f"mse_{name}"] = float(per_step_errors(model, scenes[name])[:, 1:].mean())
     return out
+
+
+def seed_of(checkpoint: Path) -> int | None:
+    """The seed of a checkpoint's run (its Hydra config), None where the run dir has none."""
+    config = checkpoint.parent.parent / ".hydra" / "config.yaml"
+    return int(OmegaConf.load(config).get("seed", 0)) if config.is_file() else None
 
 
 def trained_by(checkpoint: Path) -> str:
@@ -134,10 +149,14 @@ def trained_by(checkpoint: Path) -> str:
     return f"{checkpoint.name} of python -m dpi.train " + " ".join(map(str, shown))
 
 
+def label(result: dict) -> str:
+    return result["env"] if result["seed"] is None else f"{result['env']} ({result['seed']})"
+
+
 def table(results: list[dict], factor: int) -> str:
     head = (
-        f"| env | particles | rollout MSE, training length | rollout MSE, {factor}x | MSE at 1x / 2x / 5x / {factor}x "
-        f"| diverged | rollout MSE at 1x / 2x / 4x particles (particles) |"
+        f"| env (seed) | particles | rollout MSE, training length | rollout MSE, {factor}x "
+        f"| MSE at 1x / 2x / 5x / {factor}x | diverged | rollout MSE at 1x / 2x / 4x particles (particles) |"
     )
     lines = [head, "| --- | ---: | ---: | ---: | --- | ---: | --- |"]
     for r in results:
@@ -145,8 +164,8 @@ def table(results: list[dict], factor: int) -> str:
         sizes = " / ".join(f"{r[f'mse_{n}']:.3g}" for n in ("1x", "2x", "4x"))
         counts = " / ".join(str(r[f"particles_{n}"]) for n in ("1x", "2x", "4x"))
         lines.append(
-            f"| {r['env']} | {r['particles']} | {r['mse_trained_length']:.3g} | {r['mse_long']:.3g} | {at} "
-            f"| {r['diverged']:.0%} | {sizes} ({counts}) |"
+            f"| {label(r)} | {r['particles']} | {r['mse_trained_length']:.3g} | {r['mse_long']:.3g} | {at} "
+            f"| {r['diverged']:.0%} of {r['rollouts']} | {sizes} ({counts}) |"
         )
     return "\n".join(lines)
 
@@ -155,7 +174,7 @@ def plot(results: list[dict], path: Path, caption: str) -> None:
     fig, ax = plt.subplots(figsize=(7, 4))
     for r in results:
         steps = np.arange(len(r["per_step"])) / r["frames"]
-        ax.semilogy(steps[1:], r["per_step"][1:], label=r["env"])
+        ax.semilogy(steps[1:], r["per_step"][1:], label=label(r))
     ax.axvline(1.0, color="grey", lw=0.8, ls="--")
     ax.set_xlabel("step / training rollout length")
     ax.set_ylabel("MSE (m$^2$), mean over rollouts")
@@ -176,9 +195,12 @@ def main() -> None:
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    results = []
+    results, scenes = [], {}
     for checkpoint in args.checkpoints:
-        results.append(measure(checkpoint, args.rollouts, args.factor))
+        name = load_task(checkpoint).hparams.env["name"]
+        if name not in scenes:
+            scenes[name] = scenes_for(name, args.rollouts, args.factor)
+        results.append(measure(checkpoint, scenes[name], args.factor))
         print(table(results[-1:], args.factor), flush=True)
     text = table(results, args.factor)
     print(f"\n{text}")
@@ -189,7 +211,7 @@ def main() -> None:
         made = provenance(command, args.threads)
         figure = args.out.parent / "figures" / "long_rollouts.png"
         plot(results, figure, made.replace("`", ""))
-        runs = "\n".join(f"- {r['env']}: `{trained_by(Path(r['checkpoint']))}`" for r in results)
+        runs = "\n".join(f"- {label(r)}: `{trained_by(Path(r['checkpoint']))}`" for r in results)
         body = f"{made}\n\nCheckpoints:\n\n{runs}\n\n{text}\n\n![MSE against step](figures/long_rollouts.png)"
         replace_section(args.out, "hard_cases:long", body)
 

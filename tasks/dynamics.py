@@ -10,6 +10,7 @@ import torch
 from torch_geometric.data import Batch
 from torch_geometric.utils import scatter
 
+from dpi.errors import ConfigError
 from dpi.evaluation import evaluate_split
 from dpi.graph.data import NodeType, ParticleGraph, RelationType
 from dpi.model.build import build_model
@@ -17,6 +18,8 @@ from dpi.model.motion import velocity_targets
 from dpi.rollout import predict_positions
 from dpi.scene import Scene
 from dpi.state import advance, shape_state
+
+LR_SCHEDULES = ("plateau", "exponential")
 
 
 def add_input_noise(graph: ParticleGraph, std: float, dt: float) -> ParticleGraph:
@@ -94,12 +97,16 @@ class DynamicsTask(pl.LightningModule):
         lr: float = 1e-4,
         lr_factor: float = 0.8,
         lr_patience: int = 3,
+        lr_schedule: str = "plateau",
+        lr_final: float = 0.01,
         velocity_noise: float = 0.0,
         rollouts_per_validation: int = 1,
         pushforward: int = 0,
         scene: Scene | None = None,
     ):
         super().__init__()
+        if lr_schedule not in LR_SCHEDULES:
+            raise ConfigError(f"task.lr_schedule: expected one of {', '.join(LR_SCHEDULES)}, got {lr_schedule!r}")
         self.save_hyperparameters(ignore=["scene"])
         self.scene = scene if scene is not None else Scene.for_model(env, model)
         self.model = build_model(model, self.scene, stats, velocity_noise)
@@ -148,6 +155,11 @@ class DynamicsTask(pl.LightningModule):
 
     def configure_optimizers(self) -> dict[str, Any]:
         optimizer = torch.optim.Adam(self.parameters(), lr=self.hparams.lr, betas=(0.9, 0.999))
+        if self.hparams.lr_schedule == "exponential":
+            # lr down to lr * lr_final at the run's last step, a little every step
+            steps = max(int(self.trainer.estimated_stepping_batches), 1)
+            scheduler = torch.optim.lr_scheduler.ExponentialLR(optimizer, gamma=self.hparams.lr_final ** (1 / steps))
+            return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
         scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(
             optimizer, mode="min", factor=self.hparams.lr_factor, patience=self.hparams.lr_patience
         )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import shutil
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -34,25 +35,12 @@ class StableCheckpoint(pl.Callback):
     def pending_path(self) -> Path:
         return self.dirpath / "pending.ckpt"
 
-    def diverged(self, value: float, neighbour: float) -> bool:
-        return not math.isfinite(neighbour) or not value / self.divergence <= neighbour <= value * self.divergence
-
-    def stable(self, index: int) -> bool:
-        value = self.values[index]
-        neighbours = self.values[max(index - 1, 0) : index] + self.values[index + 1 : index + 2]
-        return math.isfinite(value) and not any(self.diverged(value, n) for n in neighbours)
-
     def _judge_pending(self, index: int) -> None:
-        """Promote the pending state (validation `index`) to best: the first stable one or a better
-        stable one; before any is stable, a better one."""
-        value, stable = self.values[index], self.stable(index)
-        if stable:
-            promote = not self.stable_found or value < self.best_score
-        else:
-            promote = not self.stable_found and value < self.best_score
-        if not promote or not self.pending_path.is_file():
+        """Promote the pending state (validation `index`) to best if the rule keeps it now."""
+        kept = kept_validation(self.values, self.divergence, judged=index + 1)
+        if kept != index or not self.pending_path.is_file():
             return
-        self.best_score, self.stable_found = value, self.stable_found or stable
+        self.best_score, self.stable_found = self.values[index], stable(self.values, index, self.divergence)
         best = self.dirpath / f"{self.filename}.ckpt"
         shutil.copyfile(self.pending_path, best)
         self.best_model_path = str(best)
@@ -79,3 +67,21 @@ class StableCheckpoint(pl.Callback):
         self.best_score = float(state_dict["best_score"])
         self.best_model_path = state_dict["best_model_path"]
         self.stable_found = bool(state_dict["stable_found"])
+
+
+def stable(values: Sequence[float], index: int, divergence: float) -> bool:
+    """Whether validation `index` is finite and its neighbours (the one before and the one after, where
+    they exist) are finite and within a factor `divergence` of its value, either way."""
+    value = values[index]
+    neighbours = list(values[max(index - 1, 0) : index]) + list(values[index + 1 : index + 2])
+    return math.isfinite(value) and all(
+        math.isfinite(n) and value / divergence <= n <= value * divergence for n in neighbours
+    )
+
+
+def kept_validation(values: Sequence[float], divergence: float, judged: int | None = None) -> int | None:
+    """The validation StableCheckpoint keeps among the first `judged` (all by default): the lowest stable
+    one, else the lowest finite one; None where none is finite. Stability reads every value given."""
+    finite = [i for i in range(len(values) if judged is None else judged) if math.isfinite(values[i])]
+    steady = [i for i in finite if stable(values, i, divergence)]
+    return min(steady or finite, key=lambda i: (values[i], i)) if finite else None

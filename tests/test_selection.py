@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
+import numpy as np
 import torch
 
-from tasks.selection import StableCheckpoint
+from tasks.selection import StableCheckpoint, kept_validation
 
 
 class FakeTrainer:
@@ -48,6 +49,19 @@ def test_the_last_validation_is_judged_on_the_one_before(tmp_path):
 def test_without_a_stable_validation_the_plain_best_is_kept_and_flagged(tmp_path):
     # FluidShake's CPU run: the first validation, then divergence
     assert picked([0.0457, 1.34e6, 2.41e21, 3.46e18, 4.59e6], tmp_path) == (0, False)
+
+
+def test_the_rule_on_a_whole_history_is_what_the_callback_kept(tmp_path):
+    # benchmarks judge finished runs with kept_validation; it must be the callback's choice, diverged
+    # and non-finite values included
+    rng = np.random.default_rng(0)
+    for trial in range(200):
+        values = list(10.0 ** rng.uniform(-3, 3, size=int(rng.integers(1, 9))))
+        if trial % 3 == 0:
+            values[int(rng.integers(len(values)))] = float("nan")
+        directory = tmp_path / str(trial)
+        kept, stable_found = picked(values, directory)
+        assert kept == kept_validation(values, 10.0), values
 
 
 def test_its_state_survives_a_resume(tmp_path):

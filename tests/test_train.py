@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import pytest
+import torch
 
 from dpi.errors import ConfigError
 from dpi.io.rollouts import RolloutFile
@@ -61,6 +62,18 @@ def test_pushforward_and_isotropic_motion_train_a_few_steps(env, simulated_data,
         "trainer.limit_train_batches=4",
     )
     assert result["train_steps"] == 4 and 0 < result["rollout_mse"] < math.inf
+
+
+def test_the_exponential_schedule_ends_at_its_final_fraction(simulated_data, tmp_path):
+    extra = ("task.lr=1e-3", "task.lr_schedule=exponential", "task.lr_final=0.1", "trainer.limit_train_batches=4")
+    assert run_train(tmp_path, simulated_data, "dpi", "ricegrip", *extra)["train_steps"] == 4
+    saved = torch.load(tmp_path / "run" / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+    assert saved["optimizer_states"][0]["param_groups"][0]["lr"] == pytest.approx(1e-4, rel=1e-6)
+
+
+def test_an_unknown_lr_schedule_is_refused(simulated_data, tmp_path):
+    with pytest.raises(ConfigError, match="task.lr_schedule: expected one of plateau, exponential"):
+        run_train(tmp_path, simulated_data, "dpi", "ricegrip", "task.lr_schedule=cosine")
 
 
 @pytest.mark.parametrize("env", ENVS)

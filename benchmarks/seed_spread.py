@@ -1,0 +1,205 @@
+"""Each preset over seeds: the validation its checkpoint rule kept, the errors of that checkpoint, the spread.
+
+    python benchmarks/seed_spread.py <run dir> [<run dir> ...] [--reference <dir>] [--valid-rollouts 6]
+                                     [--threads 1] [--out docs/hard_cases.md]
+
+Each run dir is a finished `dpi.train` run (`metrics.json`, `.hydra/`, `csv/`). Per run it reads its env
+and seed, every validation's selection value from the CSV log (`select_on`, measured on
+`task.rollouts_per_validation` valid rollouts), the validation `best.ckpt` holds and whether it was
+stable, and the valid and FleX rollout MSE of `metrics.json`. Where the run kept every validation's
+checkpoint (`checkpoints/validations/step=<N>.ckpt`, from the extra callback shown in
+docs/hard_cases.md) each of them is also rolled out on `--valid-rollouts` valid rollouts and on the
+FleX rollouts, and the table adds what other rules would have kept: `StableCheckpoint` at a factor of
+100, the plain best validation, the last one. With `--out` the tables, a figure of every run's
+validations and the command, date and hardware replace the `seeds` section of that Markdown file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import re
+import textwrap
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import torch  # noqa: E402
+from hydra import compose, initialize_config_dir  # noqa: E402
+from omegaconf import OmegaConf  # noqa: E402
+
+from dpi.evaluate import evaluate  # noqa: E402
+from dpi.provenance import provenance, replace_section, shown_command  # noqa: E402
+from tasks.selection import kept_validation  # noqa: E402
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+RULES = {  # rule -> which validation it keeps, from the selection values
+    "stable 10x (the default)": lambda values: kept_validation(values, 10.0),
+    "stable 100x": lambda values: kept_validation(values, 100.0),
+    "plain best": lambda values: min(range(len(values)), key=lambda i: (not math.isfinite(values[i]), values[i])),
+    "last": lambda values: len(values) - 1,
+}
+
+
+def validations(run: Path, monitor: str) -> list[tuple[int, float]]:
+    """(step, value) of every validation in the run's CSV log."""
+    rows = csv.DictReader((run / "csv" / "metrics.csv").open())
+    return [(int(r["step"]), float(r[monitor])) for r in rows if r.get(monitor)]
+
+
+def saved_checkpoints(run: Path) -> dict[int, Path]:
+    """The checkpoint of every validation, by the step it was saved at, where the run kept them."""
+    found = {}
+    for path in (run / "checkpoints" / "validations").glob("step=*.ckpt"):
+        found[int(re.search(r"step=(\d+)", path.name).group(1))] = path
+    return found
+
+
+def rollout_mse(ckpt: Path, overrides: list[str], threads: int) -> float | None:
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("evaluate", overrides=[f"ckpt={ckpt}", f"threads={threads}", *overrides])
+    return evaluate(cfg)["rollout_mse"]
+
+
+def measure(run: Path, reference: Path | None, valid_rollouts: int, threads: int) -> dict:
+    config = OmegaConf.load(run / ".hydra" / "config.yaml")
+    metrics = json.loads((run / "metrics.json").read_text())
+    history = validations(run, str(config.select_on))
+    kept_step = torch.load(run / "checkpoints" / "best.ckpt", map_location="cpu", weights_only=False)["global_step"]
+    out = {
+        "run": run,
+        "env": metrics["env"],
+        "seed": int(config.seed),
+        "steps": [s for s, _ in history],
+        "values": [v for _, v in history],
+        "kept": min(range(len(history)), key=lambda i: abs(history[i][0] + 1 - kept_step)),
+        "stable": metrics.get("checkpoint_stable"),
+        "valid": metrics.get("rollout_mse"),
+        "flex": metrics.get("flex/rollout_mse"),
+        "command": "python -m dpi.train "
+        + " ".join(
+            o
+            for o in OmegaConf.load(run / ".hydra" / "overrides.yaml")
+            if not o.startswith(("paths.", "hydra.", "+callbacks."))
+        ),
+    }
+    saved = saved_checkpoints(run)
+    if saved and len(saved) >= len(history):
+        # a validation's checkpoint is saved at the step after the one it was logged at
+        ckpts = [saved[min(saved, key=lambda s: abs(s - step - 1))] for step in out["steps"]]
+        data = [f"data={config.paths.data_dir}", "split=valid", f"max_rollouts={valid_rollouts}"]
+        out["valid_each"] = [rollout_mse(c, data, threads) for c in ckpts]
+        if reference is not None:
+            out["flex_each"] = [rollout_mse(c, ["flex=true", f"reference_dir={reference}"], threads) for c in ckpts]
+    return out
+
+
+def number(value: float | None) -> str:
+    return "diverged" if value is None else f"{value:.3g}"
+
+
+def runs_table(results: list[dict]) -> str:
+    lines = [
+        "| env (seed) | validations | kept: step (selection MSE) | stable | valid rollout MSE | FleX rollout MSE |",
+        "| --- | ---: | --- | --- | ---: | ---: |",
+    ]
+    for r in results:
+        k = r["kept"]
+        lines.append(
+            f"| {r['env']} ({r['seed']}) | {len(r['values'])} | {r['steps'][k]} ({number(r['values'][k])}) "
+            f"| {'yes' if r['stable'] else 'no'} | {number(r['valid'])} | {number(r['flex'])} |"
+        )
+    return "\n".join(lines)
+
+
+def spread_table(results: list[dict]) -> str:
+    """Per env: each seed's errors and the largest over the smallest."""
+    lines = [
+        "| env | seeds | valid rollout MSE | max / min | FleX rollout MSE | max / min |",
+        "| --- | --- | --- | ---: | --- | ---: |",
+    ]
+    for env in dict.fromkeys(r["env"] for r in results):
+        mine = [r for r in results if r["env"] == env]
+        cells = []
+        for key in ("valid", "flex"):
+            values = [r[key] for r in mine]
+            finite = [v for v in values if v is not None]
+            ratio = f"{max(finite) / min(finite):.1f}x" if len(finite) == len(values) > 1 else ""
+            cells += [" / ".join(number(v) for v in values), ratio]
+        lines.append(f"| {env} | {', '.join(str(r['seed']) for r in mine)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def rules_table(results: list[dict], valid_rollouts: int) -> str:
+    """What each rule keeps, for the runs that saved every validation: the valid and FleX rollout MSE of
+    the checkpoint it picks."""
+    measured = [r for r in results if "valid_each" in r]
+    if not measured:
+        return ""
+    head = " | ".join(RULES)
+    lines = [f"| env (seed) | {head} |", "| --- |" + " --- |" * len(RULES)]
+    for r in measured:
+        cells = []
+        for pick in RULES.values():
+            i = pick(r["values"])
+            flex = f", FleX {number(r['flex_each'][i])}" if "flex_each" in r else ""
+            cells.append(f"step {r['steps'][i]}: {number(r['valid_each'][i])}{flex}")
+        lines.append(f"| {r['env']} ({r['seed']}) | " + " | ".join(cells) + " |")
+    return f"Each rule's checkpoint rolled out on {valid_rollouts} valid rollouts (and FleX's):\n\n" + "\n".join(lines)
+
+
+def plot(results: list[dict], path: Path, caption: str) -> None:
+    envs = list(dict.fromkeys(r["env"] for r in results))
+    fig, axes = plt.subplots(1, len(envs), figsize=(3.4 * len(envs), 3.4), squeeze=False)
+    for ax, env in zip(axes[0], envs):
+        for n, r in enumerate(x for x in results if x["env"] == env):
+            colour = f"C{n}"
+            ax.semilogy(r["steps"], r["values"], "o-", color=colour, ms=3, lw=1, label=f"seed {r['seed']}: selection")
+            if "flex_each" in r:
+                ax.semilogy(
+                    r["steps"], r["flex_each"], "x--", color=colour, ms=4, lw=0.8, label=f"seed {r['seed']}: FleX"
+                )
+            k = r["kept"]
+            ax.semilogy([r["steps"][k]], [r["values"][k]], "*", color=colour, ms=12, mec="k")
+        ax.set_title(env, fontsize=10)
+        ax.set_xlabel("training step")
+        ax.legend(fontsize=6)
+    axes[0][0].set_ylabel("rollout MSE (m$^2$); star: kept")
+    fig.text(0.01, 0.01, textwrap.fill(caption, 200), fontsize=6)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("--reference", type=Path, help="the FleX reference dir (data_<Env> folders)")
+    parser.add_argument("--valid-rollouts", type=int, default=6)
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--out", type=Path, help="a Markdown file whose seeds section to rewrite")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    results = [measure(run, args.reference, args.valid_rollouts, args.threads) for run in args.runs]
+    tables = [runs_table(results), spread_table(results), rules_table(results, args.valid_rollouts)]
+    text = "\n\n".join(t for t in tables if t)
+    print(text)
+    if args.out:
+        command = " ".join(
+            "<run dir>" if Path(a).is_dir() and a in map(str, args.runs) else a
+            for a in shown_command("benchmarks/seed_spread.py", {"--reference": "<reference dir>"}).split(" ")
+        )
+        made = provenance(command, args.threads)
+        figure = args.out.parent / "figures" / "seed_spread.png"
+        plot(results, figure, made.replace("`", ""))
+        commands = "\n".join(f"- {r['env']} ({r['seed']}): `{r['command']}`" for r in results)
+        body = f"{made}\n\nRuns:\n\n{commands}\n\n{text}\n\n![validations per seed](figures/seed_spread.png)"
+        replace_section(args.out, "seeds", body)
+
+
+if __name__ == "__main__":
+    main()
