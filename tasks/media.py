@@ -4,16 +4,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import imageio
 import lightning.pytorch as pl
 from lightning.pytorch.loggers import TensorBoardLogger, WandbLogger
+from tensorboard.compat.proto.summary_pb2 import Summary
 
 from dpi.visual.video import predicted_view, strip_image, write_video
 
 
 class RolloutMedia(pl.Callback):
     """Renders the first valid rollout (its first `frames` frames) with the model as it is, every
-    `every_n_validations` validations, into `<dirpath>/rollout_step<k>.gif`; wandb gets the video and
-    the strip, TensorBoard the strip. Nothing is rendered where no such logger is attached."""
+    `every_n_validations` validations, into `<dirpath>/rollout_step<k>.gif`; wandb and TensorBoard get
+    the video and the strip. Nothing is rendered where no such logger is attached."""
 
     def __init__(self, dirpath: str, every_n_validations: int = 4, frames: int = 60, stride: int = 2, dpi: int = 50):
         self.dirpath = Path(dirpath)
@@ -47,4 +49,14 @@ class RolloutMedia(pl.Callback):
                     }
                 )
             else:
-                logger.experiment.add_image("valid/rollout_strip", strip, step, dataformats="HWC")
+                writer = logger.experiment
+                writer.add_image("valid/rollout_strip", strip, step, dataformats="HWC")
+                writer._get_file_writer().add_summary(gif_summary("valid/rollout_video", video), step)
+
+
+def gif_summary(tag: str, gif: Path) -> Summary:
+    """A TensorBoard image summary holding an animated GIF, which its Images tab plays. (torch's
+    `add_video` makes the same summary, but encodes the GIF with moviepy, which we do not install.)"""
+    height, width = imageio.v3.imread(gif, index=0).shape[:2]
+    image = Summary.Image(height=height, width=width, colorspace=3, encoded_image_string=gif.read_bytes())
+    return Summary(value=[Summary.Value(tag=tag, image=image)])

@@ -158,6 +158,28 @@ def test_a_wandb_offline_sweep_groups_its_runs_and_holds_their_videos_and_metric
     assert len(list((tmp_path / "sweep").glob("*/media/rollout_step*.gif"))) >= 2
 
 
+def test_tensorboard_gets_the_rollout_video_and_strip(simulated_data, tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    cli(
+        "dpi.train",
+        "env=ricegrip",
+        "logger=tensorboard",
+        f"paths.root_dir={tmp_path}",
+        f"paths.data_dir={simulated_data}",
+        f"hydra.run.dir={tmp_path / 'run'}",
+        "callbacks.rollout_media.every_n_validations=1",
+        "callbacks.rollout_media.frames=8",
+        *TINY_SWEEP,
+    )
+    events = EventAccumulator(str(next((tmp_path / "run").rglob("events.out.tfevents*")).parent), {"images": 0})
+    events.Reload()
+    video = events.Images("valid/rollout_video")[-1]
+    assert video.encoded_image_string.startswith(b"GIF8") and video.width > 100
+    assert len(imageio.mimread(video.encoded_image_string, format="GIF")) == 4  # 8 frames at stride 2
+    assert events.Images("valid/rollout_strip")
+
+
 def test_render_writes_a_video_and_a_strip_of_a_checkpoint(simulated_data, tmp_path):
     cli(
         "dpi.train",
