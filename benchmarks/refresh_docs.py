@@ -1,6 +1,6 @@
 """Regenerate every generated table and figure in docs/ from the runs named, one command:
 
-    python benchmarks/refresh_docs.py [--typed <run dir> ...] [--sweeps <sweep dir> ...]
+    python benchmarks/refresh_docs.py [--typed <run dir> ...] [--seeds <run dir> ...] [--sweeps <sweep dir> ...]
                                       [--reference <dir with data_<Env>>] [--data <dir>] [--threads 1]
                                       [--parts ...]
 
@@ -9,6 +9,9 @@
   benchmark of their learned checkpoints (docs/hard_cases.md, benchmarks/hard_cases.py), and one
   rollout video per env (docs/figures/render/<env>.gif, dpi.render; the `render` section of
   docs/results.md);
+- `--seeds`: runs of the envs as typed with several seeds (`seed=<k>`): the `seeds` section of
+  docs/hard_cases.md (benchmarks/seed_spread.py), and the long-rollout benchmark then takes every
+  one of their checkpoints instead of the typed runs';
 - `--sweeps`: sweep dirs (or folders of them): the `report` section of docs/results.md (dpi.report);
 - `--reference`: the FleX rollouts: the simulator comparison of docs/simulator.md (replays and fresh
   draws, benchmarks/compare_flex.py); videos then show FleX's rollout 0;
@@ -18,7 +21,7 @@
   advanced together (batched_rollouts.py) and training throughput on `--data` (train_speed.py).
 
 Each part runs the documented command of its own script, which writes its section with the command,
-date and hardware; `--parts` picks some of typed, hard_cases, render, report, simulator, speed
+date and hardware; `--parts` picks some of typed, seeds, hard_cases, render, report, simulator, speed
 (default: all that the given inputs allow).
 """
 
@@ -36,7 +39,7 @@ from dpi.evaluation import flex_dir
 from dpi.provenance import provenance, replace_section
 
 ROOT = Path(__file__).resolve().parents[1]
-PARTS = ("typed", "hard_cases", "render", "report", "simulator", "speed")
+PARTS = ("typed", "seeds", "hard_cases", "render", "report", "simulator", "speed")
 DOCS = ROOT / "docs"
 
 
@@ -45,17 +48,17 @@ def run(*args: str) -> str:
     return subprocess.run([sys.executable, *args], cwd=ROOT, check=True, capture_output=True, text=True).stdout
 
 
-def learned_checkpoints(runs: list[Path]) -> dict[str, Path]:
-    """env -> best.ckpt of each learned run (constant-velocity runs have none)."""
-    found = {}
+def learned_checkpoints(runs: list[Path]) -> dict[str, list[Path]]:
+    """env -> best.ckpt of each learned run (constant-velocity runs have none), in the order given."""
+    found: dict[str, list[Path]] = {}
     for run_dir in runs:
         metrics = json.loads((run_dir / "metrics.json").read_text())
         if metrics.get("checkpoint"):
-            found[metrics["env"]] = Path(metrics["checkpoint"])
+            found.setdefault(metrics["env"], []).append(Path(metrics["checkpoint"]))
     return found
 
 
-def speed(reference: Path, checkpoints: dict[str, Path], data: Path) -> None:
+def speed(reference: Path, checkpoints: dict[str, list[Path]], data: Path) -> None:
     out = "docs/speed.md"
     flex_data = ROOT / "outputs" / "flex-data"
     regroup = "regroup={train: {from: valid, rollouts: [0, 1]}, valid: {from: valid, rollouts: [2]}}"
@@ -63,7 +66,7 @@ def speed(reference: Path, checkpoints: dict[str, Path], data: Path) -> None:
         src = flex_dir(reference, OmegaConf.load(ROOT / "conf" / "env" / f"{env}.yaml"))
         run("-m", "dpi.import_flex", f"src={src}", f"env={env}", f"out={flex_data}", regroup)
     run("benchmarks/step_speed.py", "--data", str(flex_data), "--steps", "15", "--threads", "1", "2", "--out", out)
-    ckpts = [str(c) for c in checkpoints.values()]
+    ckpts = [str(c[0]) for c in checkpoints.values()]
     run("benchmarks/precision.py", "--reference", str(reference), "--checkpoints", *ckpts, "--out", out)
     run("benchmarks/scaling.py", "--out", out, "--figure", "docs/figures/scaling.png")
     if ckpts:
@@ -71,10 +74,10 @@ def speed(reference: Path, checkpoints: dict[str, Path], data: Path) -> None:
         run("benchmarks/train_speed.py", "--data", str(data), "--envs", *sorted(checkpoints), "--out", out)
 
 
-def render_videos(checkpoints: dict[str, Path], reference: Path | None, threads: int) -> None:
+def render_videos(checkpoints: dict[str, list[Path]], reference: Path | None, threads: int) -> None:
     folder = DOCS / "figures" / "render"
     lines = []
-    for env, ckpt in sorted(checkpoints.items()):
+    for env, (ckpt, *_) in sorted(checkpoints.items()):
         source = ["flex=true", f"reference_dir={reference}"] if reference else []
         out = folder / f"{env}.gif"
         args = [f"ckpt={ckpt}", *source, "rollout=0", "dpi=50", "stride=3", "fps=10", f"threads={threads}"]
@@ -105,6 +108,7 @@ def render_videos(checkpoints: dict[str, Path], reference: Path | None, threads:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--typed", nargs="*", type=Path, default=[])
+    parser.add_argument("--seeds", nargs="*", type=Path, default=[])
     parser.add_argument("--sweeps", nargs="*", type=Path, default=[])
     parser.add_argument("--reference", type=Path)
     parser.add_argument("--threads", type=int, default=1)
@@ -115,16 +119,13 @@ def main() -> None:
     checkpoints = learned_checkpoints(args.typed)
     if args.typed and "typed" in parts:
         run("benchmarks/collect_runs.py", *map(str, args.typed), "--out", "docs/results.md", "--section", "typed")
-    if checkpoints and "hard_cases" in parts:
-        run(
-            "benchmarks/hard_cases.py",
-            "--checkpoints",
-            *map(str, checkpoints.values()),
-            "--rollouts",
-            "1",
-            "--out",
-            "docs/hard_cases.md",
-        )
+    if args.seeds and "seeds" in parts:
+        flex = ["--reference", str(args.reference)] if args.reference else []
+        run("benchmarks/seed_spread.py", *map(str, args.seeds), *flex, "--out", "docs/hard_cases.md")
+    long_rollouts = learned_checkpoints(args.seeds) or checkpoints
+    if long_rollouts and "hard_cases" in parts:
+        ckpts = [str(c) for env in sorted(long_rollouts) for c in long_rollouts[env]]
+        run("benchmarks/hard_cases.py", "--checkpoints", *ckpts, "--rollouts", "3", "--out", "docs/hard_cases.md")
     if checkpoints and "render" in parts:
         render_videos(checkpoints, args.reference, args.threads)
     if args.sweeps and "report" in parts:
