@@ -9,9 +9,10 @@ and seed, every validation's selection value from the CSV log (`select_on`, meas
 stable, and the valid and FleX rollout MSE of `metrics.json`. Where the run kept every validation's
 checkpoint (`checkpoints/validations/step=<N>.ckpt`, from the extra callback shown in
 docs/hard_cases.md) each of them is also rolled out on `--valid-rollouts` valid rollouts and on the
-FleX rollouts, and the table adds what other rules would have kept: `StableCheckpoint` at a factor of
-100, the plain best validation, the last one. With `--out` the tables, a figure of every run's
-validations and the command, date and hardware replace the `seeds` section of that Markdown file.
+FleX rollouts (stored in `rollout_mse.json` beside them, read back by later runs), and the table adds
+what other rules would have kept: `StableCheckpoint` at a factor of 100, the plain best validation,
+the last one. With `--out` the tables, a figure of every run's validations and the command, date and
+hardware replace the `seeds` section of that Markdown file.
 """
 
 from __future__ import annotations
@@ -60,9 +61,17 @@ def saved_checkpoints(run: Path) -> dict[int, Path]:
 
 
 def rollout_mse(ckpt: Path, overrides: list[str], threads: int) -> float | None:
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        cfg = compose("evaluate", overrides=[f"ckpt={ckpt}", f"threads={threads}", *overrides])
-    return evaluate(cfg)["rollout_mse"]
+    """`dpi.evaluate`'s rollout MSE of a validation's checkpoint, stored beside the checkpoints
+    (`rollout_mse.json`, by file and overrides) so a second run of this script reads it back."""
+    store = ckpt.parent / "rollout_mse.json"
+    known = json.loads(store.read_text()) if store.is_file() else {}
+    key = " ".join([ckpt.name, *overrides])
+    if key not in known:
+        with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+            cfg = compose("evaluate", overrides=[f"ckpt={ckpt}", f"threads={threads}", *overrides])
+        known[key] = evaluate(cfg)["rollout_mse"]
+        store.write_text(json.dumps(known, indent=1))
+    return known[key]
 
 
 def measure(run: Path, reference: Path | None, valid_rollouts: int, threads: int) -> dict:
