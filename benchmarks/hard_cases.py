@@ -27,6 +27,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
+import yaml  # noqa: E402
 from hydra import compose, initialize_config_dir  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
@@ -145,7 +146,8 @@ def trained_by(checkpoint: Path) -> str:
     overrides = checkpoint.parent.parent / ".hydra" / "overrides.yaml"
     if not overrides.is_file():
         return checkpoint.name
-    shown = [o for o in OmegaConf.load(overrides) if not str(o).startswith(("paths.", "hydra."))]
+    listed = yaml.safe_load(overrides.read_text()) or []  # as typed: OmegaConf would resolve ${...}
+    shown = [o for o in listed if not o.startswith(("paths.", "hydra.", "+callbacks."))]
     return f"{checkpoint.name} of python -m dpi.train " + " ".join(map(str, shown))
 
 

@@ -7,8 +7,8 @@ Each run dir is a finished `dpi.train` run (`metrics.json`, `.hydra/`, `csv/`). 
 and seed, every validation's selection value from the CSV log (`select_on`, measured on
 `task.rollouts_per_validation` valid rollouts), the validation `best.ckpt` holds and whether it was
 stable, and the valid and FleX rollout MSE of `metrics.json`. Where the run kept every validation's
-checkpoint (`checkpoints/validations/step=<N>.ckpt`, from the extra callback shown in
-docs/hard_cases.md) each of them is also rolled out on `--valid-rollouts` valid rollouts and on the
+checkpoint (`checkpoints/validations/step=<N>.ckpt`: trained with `callbacks=keep_validations`)
+each of them is also rolled out on `--valid-rollouts` valid rollouts and on the
 FleX rollouts (stored in `rollout_mse.json` beside them, read back by later runs), and the table adds
 what other rules would have kept: `StableCheckpoint` at a factor of 100, the plain best validation,
 the last one. With `--out` the tables, a figure of every run's validations and the command, date and
@@ -31,9 +31,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
 from hydra import compose, initialize_config_dir  # noqa: E402
-from omegaconf import OmegaConf  # noqa: E402
 
 from dpi.evaluate import evaluate  # noqa: E402
+from dpi.experiments.runs import read_run  # noqa: E402
 from dpi.provenance import provenance, replace_section, shown_command  # noqa: E402
 from tasks.selection import kept_validation  # noqa: E402
 
@@ -68,39 +68,33 @@ def rollout_mse(ckpt: Path, overrides: list[str], threads: int) -> float | None:
     key = " ".join([ckpt.name, *overrides])
     if key not in known:
         with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-            cfg = compose("evaluate", overrides=[f"ckpt={ckpt}", f"threads={threads}", *overrides])
+            cfg = compose("evaluate", overrides=[f"ckpt='{ckpt}'", f"threads={threads}", *overrides])
         known[key] = evaluate(cfg)["rollout_mse"]
         store.write_text(json.dumps(known, indent=1))
     return known[key]
 
 
-def measure(run: Path, reference: Path | None, valid_rollouts: int, threads: int) -> dict:
-    config = OmegaConf.load(run / ".hydra" / "config.yaml")
-    metrics = json.loads((run / "metrics.json").read_text())
-    history = validations(run, str(config.select_on))
-    kept_step = torch.load(run / "checkpoints" / "best.ckpt", map_location="cpu", weights_only=False)["global_step"]
+def measure(folder: Path, reference: Path | None, valid_rollouts: int, threads: int) -> dict:
+    run = read_run(folder)
+    history = validations(folder, str(run.setting("select_on")))
+    kept_step = torch.load(folder / "checkpoints" / "best.ckpt", map_location="cpu", weights_only=False)["global_step"]
     out = {
-        "run": run,
-        "env": metrics["env"],
-        "seed": int(config.seed),
+        "run": folder,
+        "env": run.env,
+        "seed": int(run.setting("seed")),
         "steps": [s for s, _ in history],
         "values": [v for _, v in history],
         "kept": min(range(len(history)), key=lambda i: abs(history[i][0] + 1 - kept_step)),
-        "stable": metrics.get("checkpoint_stable"),
-        "valid": metrics.get("rollout_mse"),
-        "flex": metrics.get("flex/rollout_mse"),
-        "command": "python -m dpi.train "
-        + " ".join(
-            o
-            for o in OmegaConf.load(run / ".hydra" / "overrides.yaml")
-            if not o.startswith(("paths.", "hydra.", "+callbacks."))
-        ),
+        "stable": run.metrics.get("checkpoint_stable"),
+        "valid": run.metrics.get("rollout_mse"),
+        "flex": run.metrics.get("flex/rollout_mse"),
+        "command": run.command,
     }
-    saved = saved_checkpoints(run)
+    saved = saved_checkpoints(folder)
     if saved and len(saved) >= len(history):
         # a validation's checkpoint is saved at the step after the one it was logged at
         ckpts = [saved[min(saved, key=lambda s: abs(s - step - 1))] for step in out["steps"]]
-        data = [f"data={config.paths.data_dir}", "split=valid", f"max_rollouts={valid_rollouts}"]
+        data = [f"data='{run.data_dir}'", "split=valid", f"max_rollouts={valid_rollouts}"]
         out["valid_each"] = [rollout_mse(c, data, threads) for c in ckpts]
         if reference is not None:
             out["flex_each"] = [rollout_mse(c, ["flex=true", f"reference_dir={reference}"], threads) for c in ckpts]

@@ -71,6 +71,14 @@ def test_the_exponential_schedule_ends_at_its_final_fraction(simulated_data, tmp
     assert saved["optimizer_states"][0]["param_groups"][0]["lr"] == pytest.approx(1e-4, rel=1e-6)
 
 
+def test_keep_validations_saves_every_validations_checkpoint_and_changes_nothing_else(simulated_data, tmp_path):
+    extra = ("callbacks=keep_validations", "trainer.limit_train_batches=4", "trainer.val_check_interval=2")
+    result = run_train(tmp_path, simulated_data, "dpi", "ricegrip", *extra)
+    saved = sorted(p.name for p in (tmp_path / "run" / "checkpoints" / "validations").glob("*.ckpt"))
+    assert saved == ["step=2.ckpt", "step=4.ckpt"]
+    assert result["checkpoint"].endswith("best.ckpt")
+
+
 def test_an_unknown_lr_schedule_is_refused(simulated_data, tmp_path):
     with pytest.raises(ConfigError, match="task.lr_schedule: expected one of plateau, exponential"):
         run_train(tmp_path, simulated_data, "dpi", "ricegrip", "task.lr_schedule=cosine")

@@ -11,8 +11,9 @@ from omegaconf import DictConfig, OmegaConf
 
 from dpi.errors import UserError
 
-# Overrides that say where or how a run ran, not what it computed: left out of a run's variant.
-NOT_A_SETTING = ("paths.", "hydra.", "logger", "threads=", "trainer.accelerator=", "trainer.devices=")
+# Overrides that say where or how a run ran, not what it computed (added callbacks, such as one keeping
+# every validation's checkpoint, only observe): left out of a run's variant.
+NOT_A_SETTING = ("paths.", "hydra.", "logger", "threads=", "trainer.accelerator=", "trainer.devices=", "+callbacks.")
 # Overrides that a report shows as columns of their own.
 OWN_COLUMN = ("seed=", "env=", "model=", "experiment=")
 
@@ -47,6 +48,15 @@ class Run:
     def setting(self, key: str):
         """A config value of the run (interpolations resolved), e.g. `model.roots`."""
         return OmegaConf.select(self.config, key)
+
+    @property
+    def data_dir(self) -> Path:
+        """The run's data dir; a relative one is read from the folder the run was started in."""
+        path = Path(str(self.setting("paths.data_dir")))
+        hydra_file = self.dir / ".hydra" / "hydra.yaml"
+        if path.is_absolute() or not hydra_file.is_file():
+            return path
+        return Path(str(OmegaConf.select(OmegaConf.load(hydra_file), "hydra.runtime.cwd"))) / path
 
     @property
     def command(self) -> str:
