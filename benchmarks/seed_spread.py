@@ -81,6 +81,7 @@ def measure(folder: Path, reference: Path | None, valid_rollouts: int, threads: 
     out = {
         "run": folder,
         "env": run.env,
+        "recipe": run.variant or "as typed",  # what the run changed beyond env and seed
         "seed": int(run.setting("seed")),
         "steps": [s for s, _ in history],
         "values": [v for _, v in history],
@@ -101,6 +102,17 @@ def measure(folder: Path, reference: Path | None, valid_rollouts: int, threads: 
     return out
 
 
+def seed_label(result: dict) -> str:
+    """`seed k`, and the recipe where the run changed one."""
+    return f"seed {result['seed']}" + ("" if result["recipe"] == "as typed" else f", {result['recipe']}")
+
+
+def label(result: dict) -> str:
+    """`env (seed)`, and the recipe where the run changed one."""
+    recipe = "" if result["recipe"] == "as typed" else f", {result['recipe']}"
+    return f"{result['env']} ({result['seed']}{recipe})"
+
+
 def number(value: float | None) -> str:
     return "diverged" if value is None else f"{value:.3g}"
 
@@ -113,27 +125,28 @@ def runs_table(results: list[dict]) -> str:
     for r in results:
         k = r["kept"]
         lines.append(
-            f"| {r['env']} ({r['seed']}) | {len(r['values'])} | {r['steps'][k]} ({number(r['values'][k])}) "
+            f"| {label(r)} | {len(r['values'])} | {r['steps'][k]} ({number(r['values'][k])}) "
             f"| {'yes' if r['stable'] else 'no'} | {number(r['valid'])} | {number(r['flex'])} |"
         )
     return "\n".join(lines)
 
 
 def spread_table(results: list[dict]) -> str:
-    """Per env: each seed's errors and the largest over the smallest."""
+    """Per env and recipe: each seed's errors and the largest over the smallest."""
     lines = [
-        "| env | seeds | valid rollout MSE | max / min | FleX rollout MSE | max / min |",
-        "| --- | --- | --- | ---: | --- | ---: |",
+        "| env | recipe | seeds | valid rollout MSE | max / min | FleX rollout MSE | max / min |",
+        "| --- | --- | --- | --- | ---: | --- | ---: |",
     ]
-    for env in dict.fromkeys(r["env"] for r in results):
-        mine = [r for r in results if r["env"] == env]
+    for env, recipe in dict.fromkeys((r["env"], r["recipe"]) for r in results):
+        mine = [r for r in results if (r["env"], r["recipe"]) == (env, recipe)]
         cells = []
         for key in ("valid", "flex"):
             values = [r[key] for r in mine]
             finite = [v for v in values if v is not None]
             ratio = f"{max(finite) / min(finite):.1f}x" if len(finite) == len(values) > 1 else ""
             cells += [" / ".join(number(v) for v in values), ratio]
-        lines.append(f"| {env} | {', '.join(str(r['seed']) for r in mine)} | " + " | ".join(cells) + " |")
+        seeds = ", ".join(str(r["seed"]) for r in mine)
+        lines.append(f"| {env} | {recipe} | {seeds} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -151,7 +164,7 @@ def rules_table(results: list[dict], valid_rollouts: int) -> str:
             i = pick(r["values"])
             flex = f", FleX {number(r['flex_each'][i])}" if "flex_each" in r else ""
             cells.append(f"step {r['steps'][i]}: {number(r['valid_each'][i])}{flex}")
-        lines.append(f"| {r['env']} ({r['seed']}) | " + " | ".join(cells) + " |")
+        lines.append(f"| {label(r)} | " + " | ".join(cells) + " |")
     return f"Each rule's checkpoint rolled out on {valid_rollouts} valid rollouts (and FleX's):\n\n" + "\n".join(lines)
 
 
@@ -161,10 +174,10 @@ def plot(results: list[dict], path: Path, caption: str) -> None:
     for ax, env in zip(axes[0], envs):
         for n, r in enumerate(x for x in results if x["env"] == env):
             colour = f"C{n}"
-            ax.semilogy(r["steps"], r["values"], "o-", color=colour, ms=3, lw=1, label=f"seed {r['seed']}: selection")
+            ax.semilogy(r["steps"], r["values"], "o-", color=colour, ms=3, lw=1, label=f"{seed_label(r)}: selection")
             if "flex_each" in r:
                 ax.semilogy(
-                    r["steps"], r["flex_each"], "x--", color=colour, ms=4, lw=0.8, label=f"seed {r['seed']}: FleX"
+                    r["steps"], r["flex_each"], "x--", color=colour, ms=4, lw=0.8, label=f"{seed_label(r)}: FleX"
                 )
             k = r["kept"]
             ax.semilogy([r["steps"][k]], [r["values"][k]], "*", color=colour, ms=12, mec="k")
@@ -199,7 +212,7 @@ def main() -> None:
         made = provenance(command, args.threads)
         figure = args.out.parent / "figures" / "seed_spread.png"
         plot(results, figure, made.replace("`", ""))
-        commands = "\n".join(f"- {r['env']} ({r['seed']}): `{r['command']}`" for r in results)
+        commands = "\n".join(f"- {label(r)}: `{r['command']}`" for r in results)
         body = f"{made}\n\nRuns:\n\n{commands}\n\n{text}\n\n![validations per seed](figures/seed_spread.png)"
         replace_section(args.out, "seeds", body)
 
