@@ -7,10 +7,10 @@ Each run dir is a finished `dpi.train` run (`metrics.json`, `.hydra/`, `csv/`). 
 and seed, every validation's selection value from the CSV log (`select_on`, measured on
 `task.rollouts_per_validation` valid rollouts), the validation `best.ckpt` holds and whether it was
 stable, and the valid and FleX rollout MSE of `metrics.json`. Where the run kept every validation's
-checkpoint (`checkpoints/validations/step=<N>.ckpt`: trained with `callbacks=keep_validations`)
-each of them is also rolled out on `--valid-rollouts` valid rollouts and on the
-FleX rollouts (stored in `rollout_mse.json` beside them, read back by later runs), and the table adds
-what other rules would have kept: `StableCheckpoint` at a factor of 100, the plain best validation,
+checkpoint (`checkpoints/validations/step=<N>.ckpt`: trained with `callbacks=keep_validations`) each
+of them is also rolled out on `--valid-rollouts` valid rollouts and on the FleX rollouts (stored in
+`rollout_mse.json` beside them, read back by later runs), and a table adds what each rule keeps:
+`StableCheckpoint` at its factor of 100 and at 10 (the default before), the plain best validation,
 the last one. With `--out` the tables, a figure of every run's validations and the command, date and
 hardware replace the `seeds` section of that Markdown file.
 """
@@ -39,8 +39,8 @@ from tasks.selection import kept_validation  # noqa: E402
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 RULES = {  # rule -> which validation it keeps, from the selection values
-    "stable 10x (the default)": lambda values: kept_validation(values, 10.0),
-    "stable 100x": lambda values: kept_validation(values, 100.0),
+    "stable 100x (the default)": lambda values: kept_validation(values, 100.0),
+    "stable 10x (the default before)": lambda values: kept_validation(values, 10.0),
     "plain best": lambda values: min(range(len(values)), key=lambda i: (not math.isfinite(values[i]), values[i])),
     "last": lambda values: len(values) - 1,
 }
@@ -119,7 +119,8 @@ def number(value: float | None) -> str:
 
 def runs_table(results: list[dict]) -> str:
     lines = [
-        "| env (seed) | validations | kept: step (selection MSE) | stable | valid rollout MSE | FleX rollout MSE |",
+        "| env (seed) | validations | best.ckpt: step (selection MSE) | stable | valid rollout MSE | FleX rollout MSE "
+        "|",
         "| --- | ---: | --- | --- | ---: | ---: |",
     ]
     for r in results:

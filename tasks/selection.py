@@ -17,13 +17,15 @@ class StableCheckpoint(pl.Callback):
     and within a factor `divergence` of its value, either way.
 
     A rollout metric can be lucky once between two diverging models (FluidShake's was: 0.046 beside
-    1e6); a model that close to instability is not the one to keep. Each validation's state waits in
+    1e6); a model that close to instability is not the one to keep. A factor of 10 was the default
+    before: it ruled out BoxBath's 0.031 beside a worse 0.373, and kept that run's last 0.415
+    (docs/hard_cases.md); diverging models jump by far more. Each validation's state waits in
     `pending.ckpt` until the next validation judges it; the last one is judged on the one before it
     alone. Until a stable validation exists, the plain best is kept (`stable_found` says which).
     With smooth validations this picks what plain best-of does.
     """
 
-    def __init__(self, dirpath: str, monitor: str, divergence: float = 10.0, filename: str = "best"):
+    def __init__(self, dirpath: str, monitor: str, divergence: float = 100.0, filename: str = "best"):
         self.dirpath = Path(dirpath)
         self.monitor, self.divergence, self.filename = monitor, float(divergence), filename
         self.values: list[float] = []  # every validation's monitor value, in order

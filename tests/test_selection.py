@@ -42,8 +42,13 @@ def test_a_lucky_validation_beside_a_diverged_one_is_passed_over(tmp_path):
 
 
 def test_the_last_validation_is_judged_on_the_one_before(tmp_path):
-    # 0.01 is 40x below its only neighbour, which is then unstable too: the first is kept
-    assert picked([0.5, 0.4, 0.01], tmp_path) == (0, True)
+    # 1e-4 is 4000x below its only neighbour, which is then unstable too: the first is kept
+    assert picked([0.5, 0.4, 1e-4], tmp_path) == (0, True)
+
+
+def test_a_worse_but_not_diverged_neighbour_does_not_rule_the_best_out(tmp_path):
+    # BoxBath seed 1: a factor of 10 kept the last, 13x worse validation
+    assert picked([0.031, 0.373, 0.415], tmp_path) == (0, True)
 
 
 def test_without_a_stable_validation_the_plain_best_is_kept_and_flagged(tmp_path):
@@ -61,7 +66,7 @@ def test_the_rule_on_a_whole_history_is_what_the_callback_kept(tmp_path):
             values[int(rng.integers(len(values)))] = float("nan")
         directory = tmp_path / str(trial)
         kept, stable_found = picked(values, directory)
-        assert kept == kept_validation(values, 10.0), values
+        assert kept == kept_validation(values, 100.0), values
 
 
 def test_its_state_survives_a_resume(tmp_path):
