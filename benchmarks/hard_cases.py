@@ -9,8 +9,9 @@ For each env it simulates fresh rollouts once, with its sampler as `conf/env` ha
 Each checkpoint (its model and statistics come with it; several per env, such as seeds, share the
 scenes) rolls them out open loop (shapes following the simulator), and it prints per checkpoint: the
 rollout MSE over the training length and over the whole long rollout, the MSE at 1x, 2x, 5x and 10x
-the training length, the fraction of rollouts that diverged, and the rollout MSE of
-the larger scenes beside the training size. With `--out` the table, a plot of MSE against step and
+the training length, the fraction of rollouts that diverged (a position not finite, or a last-step MSE
+above `LOST`: particles metres outside every scene), and the rollout MSE of the larger scenes beside
+the training size. With `--out` the table, a plot of MSE against step and
 the command, date and hardware replace the `hard_cases:long` section of that Markdown file.
 """
 
@@ -39,6 +40,7 @@ from dpi.sim.scenes import SCENES  # noqa: E402
 from tasks.checkpoints import load_task  # noqa: E402
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
+LOST = 1.0  # m^2: a last-step root-mean-square error of 1 m, beyond the size of every scene's container
 
 # Larger objects at the same particle spacing, as env overrides: (about 2x, about 4x) the particles.
 LARGER = {
@@ -112,6 +114,7 @@ def measure(checkpoint: Path, scenes: dict, factor: int) -> dict:
     frames = int(env["frames"])
     errors = per_step_errors(model, long)
     finite = np.isfinite(errors).all(1)
+    lost = ~finite | (errors[:, -1] > LOST)
     mean = errors.mean(0)  # +inf where any rollout diverged
     out = {
         "env": env["name"],
@@ -124,7 +127,7 @@ def measure(checkpoint: Path, scenes: dict, factor: int) -> dict:
         "mse_trained_length": float(errors[:, 1:frames].mean()),
         "mse_long": float(errors[:, 1:].mean()),
         **{f"mse_at_{k}x": float(mean[min(k * frames, len(mean)) - 1]) for k in (1, 2, 5, factor)},
-        "diverged": float(1 - finite.mean()),
+        "diverged": float(lost.mean()),
     }
     # The training size is the long rollouts' first `frames` frames: the samplers draw a scene's start
     # before its frames, so those are the frames a rollout of the training length would have.
@@ -158,7 +161,8 @@ def label(result: dict) -> str:
 def table(results: list[dict], factor: int) -> str:
     head = (
         f"| env (seed) | particles | rollout MSE, training length | rollout MSE, {factor}x "
-        f"| MSE at 1x / 2x / 5x / {factor}x | diverged | rollout MSE at 1x / 2x / 4x particles (particles) |"
+        f"| MSE at 1x / 2x / 5x / {factor}x | diverged (not finite, or last MSE > {LOST:g} m²) "
+        "| rollout MSE at 1x / 2x / 4x particles (particles) |"
     )
     lines = [head, "| --- | ---: | ---: | ---: | --- | ---: | --- |"]
     for r in results:
