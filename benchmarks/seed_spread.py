@@ -157,12 +157,12 @@ def rules_table(results: list[dict], valid_rollouts: int) -> str:
     measured = [r for r in results if "valid_each" in r]
     if not measured:
         return ""
-    head = " | ".join(RULES)
-    lines = [f"| env (seed) | {head} |", "| --- |" + " --- |" * len(RULES)]
+    wider = f"best on {valid_rollouts} valid rollouts"  # what selecting on more rollouts would keep
+    head = " | ".join([*RULES, wider])
+    lines = [f"| env (seed) | {head} |", "| --- |" + " --- |" * (len(RULES) + 1)]
     for r in measured:
         cells = []
-        for pick in RULES.values():
-            i = pick(r["values"])
+        for i in [pick(r["values"]) for pick in RULES.values()] + [RULES["plain best"](r["valid_each"])]:
             flex = f", FleX {number(r['flex_each'][i])}" if "flex_each" in r else ""
             cells.append(f"step {r['steps'][i]}: {number(r['valid_each'][i])}{flex}")
         lines.append(f"| {label(r)} | " + " | ".join(cells) + " |")
