@@ -10,8 +10,9 @@ stable, and the valid and FleX rollout MSE of `metrics.json`. Where the run kept
 checkpoint (`checkpoints/validations/step=<N>.ckpt`: trained with `callbacks=keep_validations`) each
 of them is also rolled out on `--valid-rollouts` valid rollouts and on the FleX rollouts (stored in
 `rollout_mse.json` beside them, read back by later runs), and a table adds what each rule keeps:
-`StableCheckpoint` at its factor of 100 and at 10 (the default before), the plain best validation,
-the last one. With `--out` the tables, a figure of every run's validations and the command, date and
+`StableCheckpoint` as configured by default (only a neighbour that is not finite rules a validation
+out), at a factor of 10 (the default before) and of 100, the last validation, and the best on the
+wider valid rollouts. With `--out` the tables, a figure of every run's validations and the command, date and
 hardware replace the `seeds` section of that Markdown file.
 """
 
@@ -39,9 +40,9 @@ from tasks.selection import kept_validation  # noqa: E402
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 RULES = {  # rule -> which validation it keeps, from the selection values
-    "stable 100x (the default)": lambda values: kept_validation(values, 100.0),
+    "only non-finite neighbours rule out (the default)": lambda values: kept_validation(values, math.inf),
     "stable 10x (the default before)": lambda values: kept_validation(values, 10.0),
-    "plain best": lambda values: min(range(len(values)), key=lambda i: (not math.isfinite(values[i]), values[i])),
+    "stable 100x": lambda values: kept_validation(values, 100.0),
     "last": lambda values: len(values) - 1,
 }
 
@@ -162,7 +163,7 @@ def rules_table(results: list[dict], valid_rollouts: int) -> str:
     lines = [f"| env (seed) | {head} |", "| --- |" + " --- |" * (len(RULES) + 1)]
     for r in measured:
         cells = []
-        for i in [pick(r["values"]) for pick in RULES.values()] + [RULES["plain best"](r["valid_each"])]:
+        for i in [pick(r["values"]) for pick in RULES.values()] + [kept_validation(r["valid_each"], math.inf)]:
             flex = f", FleX {number(r['flex_each'][i])}" if "flex_each" in r else ""
             cells.append(f"step {r['steps'][i]}: {number(r['valid_each'][i])}{flex}")
         lines.append(f"| {label(r)} | " + " | ".join(cells) + " |")

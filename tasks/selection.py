@@ -16,16 +16,17 @@ class StableCheckpoint(pl.Callback):
     stable ones: those whose neighbouring validations (the one before and the one after) are finite
     and within a factor `divergence` of its value, either way.
 
-    A rollout metric can be lucky once between two diverging models (FluidShake's was: 0.046 beside
-    1e6); a model that close to instability is not the one to keep. A factor of 10 was the default
-    before: it ruled out BoxBath's 0.031 beside a worse 0.373, and kept that run's last 0.415
-    (docs/hard_cases.md); diverging models jump by far more. Each validation's state waits in
-    `pending.ckpt` until the next validation judges it; the last one is judged on the one before it
-    alone. Until a stable validation exists, the plain best is kept (`stable_found` says which).
-    With smooth validations this picks what plain best-of does.
+    The default factor is infinite: only a neighbour that is not finite rules a validation out, and
+    otherwise this is the plain best. Two seeds of every CPU recipe (docs/hard_cases.md) found no run
+    where a finite factor kept a better checkpoint, and two where it kept a worse one: at 10 BoxBath
+    seed 1 kept its last validation (0.415) over its first (0.031, beside a worse 0.373); at 100
+    FluidShake seed 0 kept 0.214 over 0.0105 (beside a diverging 13.6), which was 3.5x better on six
+    valid rollouts and 2.6x on FleX's. Each validation's state waits in `pending.ckpt` until the next
+    validation judges it; the last one is judged on the one before it alone. Until a stable
+    validation exists, the plain best is kept (`stable_found` says which).
     """
 
-    def __init__(self, dirpath: str, monitor: str, divergence: float = 100.0, filename: str = "best"):
+    def __init__(self, dirpath: str, monitor: str, divergence: float = math.inf, filename: str = "best"):
         self.dirpath = Path(dirpath)
         self.monitor, self.divergence, self.filename = monitor, float(divergence), filename
         self.values: list[float] = []  # every validation's monitor value, in order

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 import numpy as np
@@ -21,8 +22,8 @@ class FakeTrainer:
         path.write_text(str(self.validation))
 
 
-def picked(values, tmp_path) -> tuple[int | None, bool]:
-    callback, trainer = StableCheckpoint(str(tmp_path), "valid/rollout_mse"), FakeTrainer()
+def picked(values, tmp_path, divergence=10.0) -> tuple[int | None, bool]:
+    callback, trainer = StableCheckpoint(str(tmp_path), "valid/rollout_mse", divergence), FakeTrainer()
     for index, value in enumerate(values):
         trainer.validation, trainer.callback_metrics = index, {"valid/rollout_mse": torch.tensor(value)}
         callback.on_validation_end(trainer, SimpleNamespace())
@@ -42,13 +43,17 @@ def test_a_lucky_validation_beside_a_diverged_one_is_passed_over(tmp_path):
 
 
 def test_the_last_validation_is_judged_on_the_one_before(tmp_path):
-    # 1e-4 is 4000x below its only neighbour, which is then unstable too: the first is kept
-    assert picked([0.5, 0.4, 1e-4], tmp_path) == (0, True)
+    # 0.01 is 40x below its only neighbour, which is then unstable too: the first is kept
+    assert picked([0.5, 0.4, 0.01], tmp_path) == (0, True)
 
 
-def test_a_worse_but_not_diverged_neighbour_does_not_rule_the_best_out(tmp_path):
-    # BoxBath seed 1: a factor of 10 kept the last, 13x worse validation
-    assert picked([0.031, 0.373, 0.415], tmp_path) == (0, True)
+def test_by_default_only_a_neighbour_that_is_not_finite_rules_a_validation_out(tmp_path):
+    # the measured histories: BoxBath seed 1 (a factor of 10 kept 0.415) and FluidShake seed 0 (a factor
+    # of 100 kept 0.214); the default keeps their best
+    assert picked([0.031, 0.373, 0.415], tmp_path / "bb", math.inf) == (0, True)
+    assert picked([0.214, 0.0105, 13.6, 9.14e9, 0.583], tmp_path / "fs", math.inf) == (1, True)
+    assert picked([0.2, 0.05, float("nan"), 0.12, 0.13], tmp_path / "nan", math.inf) == (4, True)
+    assert StableCheckpoint(str(tmp_path), "m").divergence == math.inf
 
 
 def test_without_a_stable_validation_the_plain_best_is_kept_and_flagged(tmp_path):
@@ -66,7 +71,7 @@ def test_the_rule_on_a_whole_history_is_what_the_callback_kept(tmp_path):
             values[int(rng.integers(len(values)))] = float("nan")
         directory = tmp_path / str(trial)
         kept, stable_found = picked(values, directory)
-        assert kept == kept_validation(values, 100.0), values
+        assert kept == kept_validation(values, 10.0), values
 
 
 def test_its_state_survives_a_resume(tmp_path):

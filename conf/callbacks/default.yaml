@@ -2,7 +2,7 @@ model_checkpoint:            # best.ckpt: the validation that scored best on `se
   _target_: tasks.selection.StableCheckpoint
   dirpath: ${paths.output_dir}/checkpoints
   monitor: ${select_on}
-  divergence: 100.0          # a neighbour 100x above or below its value (or not finite) rules a validation out
+  divergence: .inf           # only a neighbour that is not finite rules a validation out (docs/hard_cases.md); 10: also one 10x away
 latest_checkpoint:           # last.ckpt: every validation's state, to resume from (ckpt_path=)
   _target_: lightning.pytorch.callbacks.ModelCheckpoint
   dirpath: ${paths.output_dir}/checkpoints
