@@ -17,11 +17,11 @@ class StableCheckpoint(pl.Callback):
     and within a factor `divergence` of its value, either way.
 
     The default factor is infinite: only a neighbour that is not finite rules a validation out, and
-    otherwise this is the plain best. Two seeds of every CPU recipe (docs/hard_cases.md) found no run
-    where a finite factor kept a better checkpoint, and two where it kept a worse one: at 10 BoxBath
-    seed 1 kept its last validation (0.415) over its first (0.031, beside a worse 0.373); at 100
-    FluidShake seed 0 kept 0.214 over 0.0105 (beside a diverging 13.6), which was 3.5x better on six
-    valid rollouts and 2.6x on FleX's. Each validation's state waits in `pending.ckpt` until the next
+    otherwise this is the plain best. Over two seeds of every CPU recipe (docs/hard_cases.md) no
+    measured pick was better for a finite factor, and two were worse: at 10 BoxBath seed 1 kept its
+    last validation (0.415) over its first (0.031, beside a worse 0.373); at 100 FluidShake seed 0
+    would keep 0.214 over 0.0105 (beside a diverging 13.6), which was 3.5x better on six valid
+    rollouts and 2.6x on FleX's. Each validation's state waits in `pending.ckpt` until the next
     validation judges it; the last one is judged on the one before it alone. Until a stable
     validation exists, the plain best is kept (`stable_found` says which).
     """
