@@ -18,7 +18,6 @@ the command, date and hardware replace the `hard_cases:long` section of that Mar
 from __future__ import annotations
 
 import argparse
-import sys
 import textwrap
 from pathlib import Path
 
@@ -34,7 +33,7 @@ from omegaconf import OmegaConf  # noqa: E402
 
 from dpi.graph.builder import GraphBuilder  # noqa: E402
 from dpi.metrics import step_mse  # noqa: E402
-from dpi.provenance import provenance, replace_section  # noqa: E402
+from dpi.provenance import provenance, replace_section, shown_command  # noqa: E402
 from dpi.rollout import rollout_model  # noqa: E402
 from dpi.sim.scenes import SCENES  # noqa: E402
 from tasks.checkpoints import load_task  # noqa: E402
@@ -211,9 +210,7 @@ def main() -> None:
     text = table(results, args.factor)
     print(f"\n{text}")
     if args.out:
-        command = "python benchmarks/hard_cases.py " + " ".join(
-            a if not a.startswith("/") else "<checkpoint>" for a in sys.argv[1:]
-        )
+        command = shown_command("benchmarks/hard_cases.py", {}, lambda a: "<checkpoint>" if a.startswith("/") else a)
         made = provenance(command, args.threads)
         figure = args.out.parent / "figures" / "long_rollouts.png"
         plot(results, figure, made.replace("`", ""))

@@ -75,9 +75,8 @@ def main() -> None:
         )
         print(lines[-1], flush=True)
     if args.out:
-        command = shown_command("benchmarks/precision.py", {"--reference": "<reference dir>"})
-        # each checkpoint as its run's name
-        command = " ".join(f"<{Path(a).parent.parent.name}>" if a.endswith(".ckpt") else a for a in command.split(" "))
+        run_name = lambda a: f"<{Path(a).parent.parent.name}>" if a.endswith(".ckpt") else a  # noqa: E731
+        command = shown_command("benchmarks/precision.py", {"--reference": "<reference dir>"}, run_name)
         replace_section(args.out, "precision", provenance(command, args.threads) + "\n\n" + "\n".join(lines))
 
 

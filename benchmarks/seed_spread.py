@@ -207,10 +207,9 @@ def main() -> None:
     text = "\n\n".join(t for t in tables if t)
     print(text)
     if args.out:
-        command = " ".join(
-            "<run dir>" if Path(a).is_dir() and a in map(str, args.runs) else a
-            for a in shown_command("benchmarks/seed_spread.py", {"--reference": "<reference dir>"}).split(" ")
-        )
+        runs = set(map(str, args.runs))
+        placeholders = {"--reference": "<reference dir>"}
+        command = shown_command("benchmarks/seed_spread.py", placeholders, lambda a: "<run dir>" if a in runs else a)
         made = provenance(command, args.threads)
         figure = args.out.parent / "figures" / "seed_spread.png"
         plot(results, figure, made.replace("`", ""))

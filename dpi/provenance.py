@@ -6,6 +6,7 @@ import datetime
 import platform
 import re
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -36,10 +37,14 @@ def provenance(command: str | None = None, threads: int | str | None = None) -> 
     return f"Made by `{command}` on {datetime.date.today().isoformat()}, {hardware(threads)}."
 
 
-def shown_command(script: str, placeholders: dict[str, str]) -> str:
+def shown_command(script: str, placeholders: dict[str, str], other: Callable[[str], str] | None = None) -> str:
     """`python <script>` with this process's arguments, the value after each flag in `placeholders`
-    written as its placeholder (a path on one machine means nothing in the docs)."""
-    shown = [placeholders.get(before, arg) for before, arg in zip(sys.argv, sys.argv[1:])]
+    written as its placeholder (a path on one machine means nothing in the docs), and every other
+    argument as `other` writes it (unchanged by default: lists of paths name their own placeholder)."""
+    other = other or (lambda arg: arg)
+    shown = [
+        placeholders[before] if before in placeholders else other(arg) for before, arg in zip(sys.argv, sys.argv[1:])
+    ]
     return " ".join(["python", script, *shown])
 
 
