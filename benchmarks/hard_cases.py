@@ -107,9 +107,8 @@ def scenes_for(name: str, rollouts: int, factor: int) -> dict:
     return scenes
 
 
-def measure(checkpoint: Path, scenes: dict, factor: int) -> dict:
-    task = load_task(checkpoint)
-    env, model, long = scenes["env"], task.model, scenes["long"]
+def measure(checkpoint: Path, model: torch.nn.Module, scenes: dict, factor: int) -> dict:
+    env, long = scenes["env"], scenes["long"]
     frames = int(env["frames"])
     errors = per_step_errors(model, long)
     finite = np.isfinite(errors).all(1)
@@ -202,10 +201,11 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     results, scenes = [], {}
     for checkpoint in args.checkpoints:
-        name = load_task(checkpoint).hparams.env["name"]
+        task = load_task(checkpoint)
+        name = task.hparams.env["name"]
         if name not in scenes:
             scenes[name] = scenes_for(name, args.rollouts, args.factor)
-        results.append(measure(checkpoint, scenes[name], args.factor))
+        results.append(measure(checkpoint, task.model, scenes[name], args.factor))
         print(table(results[-1:], args.factor), flush=True)
     text = table(results, args.factor)
     print(f"\n{text}")
