@@ -11,9 +11,9 @@ checkpoint (`checkpoints/validations/step=<N>.ckpt`: trained with `callbacks=kee
 of them is also rolled out on `--valid-rollouts` valid rollouts and on the FleX rollouts (stored in
 `rollout_mse.json` beside them, read back by later runs), and a table adds what each rule keeps:
 `StableCheckpoint` as configured by default (only a neighbour that is not finite rules a validation
-out), at a factor of 10 (the default before) and of 100, the last validation, and the best on the
-wider valid rollouts. With `--out` the tables, a figure of every run's validations and the command, date and
-hardware replace the `seeds` section of that Markdown file.
+out), at a factor of 10 (the default before) and of 100, the last validation, and the default rule
+on the wider valid rollouts. With `--out` the tables, a figure of every run's validations and the
+command, date and hardware replace the `seeds` section of that Markdown file.
 """
 
 from __future__ import annotations
@@ -158,7 +158,7 @@ def rules_table(results: list[dict], valid_rollouts: int) -> str:
     measured = [r for r in results if "valid_each" in r]
     if not measured:
         return ""
-    wider = f"best on {valid_rollouts} valid rollouts"  # what selecting on more rollouts would keep
+    wider = f"the default on {valid_rollouts} valid rollouts"  # what selecting on more rollouts would keep
     head = " | ".join([*RULES, wider])
     lines = [f"| env (seed) | {head} |", "| --- |" + " --- |" * (len(RULES) + 1)]
     for r in measured:
