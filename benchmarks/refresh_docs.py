@@ -1,7 +1,7 @@
 """Regenerate every generated table and figure in docs/ from the runs named, one command:
 
     python benchmarks/refresh_docs.py [--typed <run dir> ...] [--seeds <run dir> ...] [--sweeps <sweep dir> ...]
-                                      [--table1 <sweep dir> ...]
+                                      [--table1 <sweep dir or report.json> ...]
                                       [--reference <dir with data_<Env>>] [--data <dir>] [--threads 1]
                                       [--parts ...]
 
@@ -15,7 +15,8 @@
   one of their checkpoints instead of the typed runs';
 - `--sweeps`: the ablation sweeps' dirs (or folders of them): the `report` section of docs/results.md
   (dpi.report);
-- `--table1`: the parts of the `table1_cpu` sweep (one sweep dir per env): the `table1` section of
+- `--table1`: the parts of the `table1_cpu` sweep (one sweep dir per env, or the report.json of an
+  earlier report of some parts, e.g. docs/figures/table1/report.json): the `table1` section of
   docs/results.md (dpi.report);
 - `--reference`: the FleX rollouts: the simulator comparison of docs/simulator.md (replays and fresh
   draws, benchmarks/compare_flex.py); videos then show FleX's rollout 0;

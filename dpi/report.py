@@ -38,8 +38,14 @@ def _command() -> str:
     return " ".join(["python -m dpi.report", *overrides])
 
 
-def run_entries(runs: list[Run], times: list[dict]) -> list[dict]:
-    """report.json's runs: what each run measured, and its times as re-measured here."""
+# Settings a later report needs to group a run as this one did (read back by `read_report`).
+SETTINGS = ("seed", "sweep_name", *(key for key, _ in ABLATIONS.values()))
+PER_ROLLOUT = ("rollout_mse_per_rollout", "flex/rollout_mse_per_rollout")
+
+
+def run_entries(runs: list[Run], times: list[dict], made_by: str) -> list[dict]:
+    """report.json's runs: what each run measured, its settings, and its times as re-measured here (or as
+    the earlier report they came from measured them: `timed_by`)."""
     entries = []
     for run, timed in zip(runs, times):
         m = run.metrics
@@ -55,7 +61,10 @@ def run_entries(runs: list[Run], times: list[dict]) -> list[dict]:
                 "command": run.command,
                 **{k: m.get(k) for k in ("rollout_mse", "rollout_mse_std", "flex/rollout_mse", "flex/rollout_mse_std")},
                 **{k: m.get(k) for k in ("train_steps", "train_seconds", "checkpoint_stable")},
+                **{k: m[k] for k in PER_ROLLOUT if k in m},
+                "settings": {k: run.setting(k) for k in SETTINGS},
                 **timed,
+                "timed_by": run.timed_by or made_by,
             }
         )
     return entries
@@ -94,19 +103,15 @@ def report(cfg: DictConfig) -> dict:
     runs = [run for run in found if "skipped" not in run.metrics]
     if not runs:
         raise UserError(f"inputs: every run below {list(cfg.inputs)} was skipped (not applicable)")
-    print(f"{len(runs)} runs: timing every model on the same frames ({cfg.timing.repeats} passes)", flush=True)
-    times = time_runs(runs, str(cfg.reference_dir), int(cfg.timing.steps), int(cfg.timing.repeats))
+    times = _times(runs, cfg)
     made_by = provenance(_command(), int(cfg.threads))
     caption = made_by.replace("`", "")
-    timed_on = sorted({t["timed_on"] for t in times})
     lines = [
         "# Report: rollout error and speed",
         "",
         made_by,
         "",
-        f"Times are re-measured by this report in one process at {cfg.threads} torch thread(s), every model of an env "
-        f"on the same frames ({'; '.join(timed_on)}; {cfg.timing.steps} steps, median of {cfg.timing.repeats} "
-        "interleaved passes), not the times the runs logged. Errors come from each run's own evaluation "
+        _timing_text(runs, times, cfg) + " Errors come from each run's own evaluation "
         "(its metrics.json): mean ± std over rollouts and seeds, in units of 1e-2 m² as the paper's Table 1; "
         f"a rollout whose MSE is not finite or above {DIVERGED:g} m² counts as diverged, outside the mean.",
         "",
@@ -151,18 +156,69 @@ def report(cfg: DictConfig) -> dict:
     lines += ["", "## Speed against error", "", "![speed against error](speed_error.png)", ""]
     lines += [_speed_text(per_env), "", markdown(speed_rows), ""]
     text = "\n".join(lines)
-    entries = run_entries(runs, times)
+    entries = run_entries(runs, times, made_by)
+    not_applicable = [{"dir": str(run.dir), "env": run.env, "model": run.model} for run in skipped]
     write_text_atomic(out / "report.md", text)
-    write_text_atomic(out / "report.json", json.dumps(json_safe({"runs": entries}), indent=1, allow_nan=False))
+    write_text_atomic(
+        out / "report.json",
+        json.dumps(json_safe({"runs": entries, "not_applicable": not_applicable}), indent=1, allow_nan=False),
+    )
     if cfg.docs:
         _to_docs(Path(str(cfg.docs)), str(cfg.section), text, out, figures)
     return {"report": str(out / "report.md"), "runs": len(runs), "skipped": len(skipped), "figures": figures}
 
 
+def _times(runs: list[Run], cfg: DictConfig) -> list[dict]:
+    """Each run's step times: measured here in one process, or, for the runs of an earlier report, its
+    own. Every env's models keep one timing (one process, one thread count) so that they compare."""
+    for env in sorted({run.env for run in runs}):
+        sources = {run.timed_by for run in runs if run.env == env}
+        if len(sources) > 1:
+            raise UserError(
+                f"inputs: {env} has runs from more than one timing (this report and/or earlier report.json files); "
+                "an env's models are timed in one process, so give all its run dirs or one report.json that holds them"
+            )
+    for run in runs:
+        if run.timed is not None and int(run.timed["threads"]) != int(cfg.threads):
+            raise UserError(
+                f"inputs: {run.dir} was timed at {run.timed['threads']} threads, this report at threads={cfg.threads}"
+            )
+    fresh = [run for run in runs if run.timed is None]
+    measured = iter([])
+    if fresh:
+        print(f"{len(fresh)} runs: timing every model on the same frames ({cfg.timing.repeats} passes)", flush=True)
+        measured = iter(time_runs(fresh, str(cfg.reference_dir), int(cfg.timing.steps), int(cfg.timing.repeats)))
+    return [run.timed if run.timed is not None else next(measured) for run in runs]
+
+
+def _timing_text(runs: list[Run], times: list[dict], cfg: DictConfig) -> str:
+    """Where the step times come from: this report's one process, or, per env, an earlier report."""
+    text = []
+    timed_on = sorted({t["timed_on"] for run, t in zip(runs, times) if run.timed is None})
+    if timed_on:
+        text.append(
+            f"Times are re-measured by this report in one process at {cfg.threads} torch thread(s), every model of "
+            f"an env on the same frames ({'; '.join(timed_on)}; {cfg.timing.steps} steps, median of "
+            f"{cfg.timing.repeats} interleaved passes), not the times the runs logged."
+        )
+    carried: dict[str, list[str]] = {}
+    for run in runs:
+        if run.timed_by and run.env not in carried.get(run.timed_by, []):
+            carried.setdefault(run.timed_by, []).append(run.env)
+    for by, envs in carried.items():
+        text.append(
+            f"Times of {', '.join(envs)} come from an earlier report, which timed every model of an env in one "
+            f"process the same way ({by.rstrip('.')}); its errors are the runs' own, as below."
+        )
+    return " ".join(text)
+
+
 def _to_docs(doc: Path, section: str, text: str, out: Path, figures: list[str]) -> None:
-    """The report as `section` of `doc`, its figures in `<doc folder>/figures/<section>/`."""
+    """The report as `section` of `doc`, its figures and report.json in `<doc folder>/figures/<section>/`
+    (the report.json lets a later part join: `inputs=[<that report.json>,<new runs>]`)."""
     folder = doc.parent / "figures" / section
     folder.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(out / "report.json", folder / "report.json")
     for name in figures:
         shutil.copyfile(out / name, folder / name)
         text = text.replace(f"]({name})", f"](figures/{section}/{name})")

@@ -75,6 +75,18 @@ def test_a_tiny_sweep_runs_in_parallel_and_the_report_retimes_every_run(simulate
     assert "## Ablation: neighbourhood radius d (m)" in text and "## Speed against error" in text
     for figure in ("ablation_radius.png", "speed_error.png"):
         assert (out / figure).stat().st_size > 10_000 and f"]({figure})" in text
+    # a later part joins through this report.json: same rows and times, nothing re-timed
+    joined = cli("dpi.report", f"inputs=[{out / 'report.json'}]", f"hydra.run.dir={tmp_path / 'joined'}")
+    assert "timing every model" not in joined.stdout
+    again = json.loads((tmp_path / "joined" / "report.json").read_text())
+    same = ("dir", "overrides", "rollout_mse", "graph_ms_per_step", "model_ms_per_step", "settings", "timed_by")
+    assert [[r[k] for k in same] for r in again["runs"]] == [[r[k] for k in same] for r in report["runs"]]
+    table = text.split("## Rollout MSE per env and model")[1].split("Runs:")[0]
+    assert table in (tmp_path / "joined" / "report.md").read_text()
+    assert "come from an earlier report" in (tmp_path / "joined" / "report.md").read_text()
+    # one env timed twice (its report.json and its run dirs again) would not compare: refused
+    mixed = cli("dpi.report", f"inputs=[{out / 'report.json'},{tmp_path / 'sweep'}]", check=False)
+    assert mixed.returncode == 2 and "more than one timing" in mixed.stderr
 
 
 def test_a_sweep_job_refuses_to_simulate_the_data_the_others_read(tmp_path):
@@ -151,6 +163,12 @@ def test_the_report_names_an_input_without_runs(tmp_path):
         find_runs([tmp_path])
     with pytest.raises(UserError, match="no such directory"):
         find_runs([tmp_path / "missing"])
+    (tmp_path / "metrics.json").write_text('{"env": "fluidfall"}')
+    with pytest.raises(UserError, match="metrics.json is not a dpi.report report.json"):
+        find_runs([tmp_path / "metrics.json"])
+    (tmp_path / "old.json").write_text('{"runs": [{"dir": "a", "env": "fluidfall", "model": "dpi"}]}')
+    with pytest.raises(UserError, match="old.json, run 0: no overrides, settings"):
+        find_runs([tmp_path / "old.json"])
 
 
 def test_a_wandb_offline_sweep_groups_its_runs_and_holds_their_videos_and_metrics(simulated_data, tmp_path):

@@ -1,4 +1,5 @@
-"""Finished `dpi.train` runs on disk: each run dir's metrics.json, config and overrides."""
+"""Finished `dpi.train` runs on disk: each run dir's metrics.json, config and overrides; or the runs of an
+earlier report (its report.json), with the times that report measured."""
 
 from __future__ import annotations
 
@@ -26,6 +27,8 @@ class Run:
     metrics: dict
     config: DictConfig
     overrides: list[str]
+    timed: dict | None = None  # its step times as an earlier report measured them (None: not timed yet)
+    timed_by: str | None = None  # that report's provenance line
 
     @property
     def env(self) -> str:
@@ -80,12 +83,55 @@ def read_run(folder: Path) -> Run:
     return Run(folder, metrics, OmegaConf.load(hydra_dir / "config.yaml"), [str(o) for o in overrides])
 
 
+# What a report.json entry must hold to stand for its run in a later report.
+REPORT_KEYS = (
+    "dir",
+    "env",
+    "model",
+    "overrides",
+    "settings",
+    "graph_ms_per_step",
+    "model_ms_per_step",
+    "threads",
+    "timed_by",
+)
+
+
+def read_report(path: Path) -> list[Run]:
+    """The runs of an earlier `dpi.report` (its report.json): their errors, settings and measured times, so
+    that a sweep run in parts on different days joins one report without the parts' run dirs."""
+    try:
+        report = json.loads(path.read_text())
+        entries = report["runs"]
+    except (json.JSONDecodeError, KeyError, TypeError) as error:
+        raise UserError(f"inputs: {path} is not a dpi.report report.json ({error!r})") from None
+    runs = []
+    for k, entry in enumerate(entries):
+        missing = [key for key in REPORT_KEYS if key not in entry]
+        if missing:
+            raise UserError(f"inputs: {path}, run {k}: no {', '.join(missing)} (made by an older dpi.report?)")
+        config = OmegaConf.create({})
+        for key, value in entry["settings"].items():
+            OmegaConf.update(config, key, value)
+        times = {key: entry[key] for key in ("graph_ms_per_step", "model_ms_per_step", "threads")}
+        times |= {key: entry[key] for key in ("relations_per_step", "timed_on") if key in entry}
+        metrics = {key: value for key, value in entry.items() if value is not None}  # null: not measured
+        runs.append(Run(Path(entry["dir"]), metrics, config, list(entry["overrides"]), times, entry["timed_by"]))
+    for entry in report.get("not_applicable", []):  # a model that does not fit the scene: no times, no errors
+        runs.append(Run(Path(entry["dir"]), {**entry, "skipped": True}, OmegaConf.create({}), []))
+    return runs
+
+
 def find_runs(inputs: list[str | Path]) -> list[Run]:
-    """Every finished run at or below each input (a run dir, a sweep dir or any folder of them), in path
-    order, each once."""
+    """Every finished run at or below each input (a run dir, a sweep dir or any folder of them; or an
+    earlier report's report.json), in path order, each once."""
     found: dict[Path, Run] = {}
     for given in inputs:
         root = Path(str(given))
+        if root.is_file() and root.suffix == ".json":
+            for run in read_report(root):
+                found.setdefault(Path(f"{root.resolve()}#{run.dir}"), run)
+            continue
         if not root.is_dir():
             raise UserError(f"inputs: no such directory {root}")
         folders = [root] if (root / "metrics.json").is_file() else sorted(p.parent for p in root.rglob("metrics.json"))
