@@ -10,7 +10,8 @@ needed (rollouts, evaluation, control's random shooting), and the second in trai
   relations in one pass (numba, rows in parallel over the torch thread count; relations sorted by
   receiver, so no two threads write one row), with its backward in one pass too (training uses it).
 
-`usable(x)` says when the linear applies (CPU, float32 or bf16, no gradient), `effect_sums_usable`
+`usable(x)` says when the linear applies (CPU, float32, or bf16 where oneDNN has bf16 products; no
+gradient), `effect_sums_usable`
 when the effect sums do (CPU, float32 or float64); otherwise callers use the plain operations.
 """
 
@@ -28,11 +29,16 @@ if "NUMBA_THREADING_LAYER" not in os.environ:
     numba.config.THREADING_LAYER = "workqueue"
 MKLDNN_LINEAR = getattr(torch.ops.mkldnn, "_linear_pointwise", None) if torch.backends.mkldnn.is_available() else None
 DTYPES = (torch.float32, torch.bfloat16)
+# oneDNN's bf16 products need AVX-512 BF16 or AMX; without them (an AVX2 CPU) bf16 takes torch's own kernels
+BF16 = MKLDNN_LINEAR is not None and getattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported", lambda: False)()
 
 
 def usable(x: torch.Tensor) -> bool:
     """Whether the fused kernels may replace the plain operations for this input."""
-    return MKLDNN_LINEAR is not None and x.device.type == "cpu" and x.dtype in DTYPES and not torch.is_grad_enabled()
+    if MKLDNN_LINEAR is None or x.device.type != "cpu" or x.dtype not in DTYPES or torch.is_grad_enabled():
+        return False
+    autocast_bf16 = torch.is_autocast_enabled("cpu") and torch.get_autocast_dtype("cpu") == torch.bfloat16
+    return BF16 or not (x.dtype == torch.bfloat16 or autocast_bf16)
 
 
 def linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None, relu: bool) -> torch.Tensor:
