@@ -83,18 +83,10 @@ def read_run(folder: Path) -> Run:
     return Run(folder, metrics, OmegaConf.load(hydra_dir / "config.yaml"), [str(o) for o in overrides])
 
 
-# What a report.json entry must hold to stand for its run in a later report.
-REPORT_KEYS = (
-    "dir",
-    "env",
-    "model",
-    "overrides",
-    "settings",
-    "graph_ms_per_step",
-    "model_ms_per_step",
-    "threads",
-    "timed_by",
-)
+# What a report.json entry must hold to stand for its run in a later report: its identity, settings,
+# and the step times the report measured (`TIMES`, plus `relations_per_step` and `timed_on` where kept).
+TIMES = ("graph_ms_per_step", "model_ms_per_step", "threads")
+REPORT_KEYS = ("dir", "env", "model", "overrides", "settings", *TIMES, "timed_by")
 
 
 def read_report(path: Path) -> list[Run]:
@@ -113,7 +105,7 @@ def read_report(path: Path) -> list[Run]:
         config = OmegaConf.create({})
         for key, value in entry["settings"].items():
             OmegaConf.update(config, key, value)
-        times = {key: entry[key] for key in ("graph_ms_per_step", "model_ms_per_step", "threads")}
+        times = {key: entry[key] for key in TIMES}
         times |= {key: entry[key] for key in ("relations_per_step", "timed_on") if key in entry}
         metrics = {key: value for key, value in entry.items() if value is not None}  # null: not measured
         runs.append(Run(Path(entry["dir"]), metrics, config, list(entry["overrides"]), times, entry["timed_by"]))

@@ -11,8 +11,8 @@ needed (rollouts, evaluation, control's random shooting), and the second in trai
   receiver, so no two threads write one row), with its backward in one pass too (training uses it).
 
 `usable(x)` says when the linear applies (CPU, float32, or bf16 where oneDNN has bf16 products; no
-gradient), `effect_sums_usable`
-when the effect sums do (CPU, float32 or float64); otherwise callers use the plain operations.
+gradient), `effect_sums_usable` when the effect sums do (CPU, float32 or float64); otherwise callers
+use the plain operations.
 """
 
 from __future__ import annotations
