@@ -2,12 +2,13 @@
 batch size, for trained checkpoints, in one process.
 
     python benchmarks/batched_rollouts.py --checkpoints <run>/checkpoints/best.ckpt ... [--rollouts 20]
-                                          [--steps 30] [--batches 1 5 10 20] [--threads 1] [--out docs/X.md]
+                                          [--steps 30] [--batches 1 5 10 20] [--threads 1 2] [--out docs/X.md]
 
 Each checkpoint's env simulates `--rollouts` fresh scenes (seeds 2000+i, the env's sampler); each is
 cut to its first `--steps` steps. Every batch size rolls all of them out (`dpi.rollout.rollout_models`,
 `batch` at a time), in interleaved passes (the median of `--repeats` kept), graph building and model
-timed apart. With `--out` the table replaces the `batched_rollouts` section of that Markdown file.
+timed apart; at each of `--threads` (speed-ups against one at a time at the same thread count). With
+`--out` the table replaces the `batched_rollouts` section of that Markdown file.
 """
 
 from __future__ import annotations
@@ -75,29 +76,35 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--batches", nargs="+", type=int, default=[1, 5, 10, 20])
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--threads", nargs="+", type=int, default=[1])
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
     lines = [
-        "| env | rollouts at once | rollout steps per s | graph ms per step | model ms per step | vs one at a time |",
-        "| --- | ---: | ---: | ---: | ---: | ---: |",
+        "| env | threads | rollouts at once | rollout steps per s | graph ms per step | model ms per step "
+        "| vs one at a time |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     print("\n".join(lines), flush=True)
-    for ckpt in args.checkpoints:
-        for r in measure(ckpt, args.rollouts, args.steps, args.batches, args.repeats):
-            line = (
-                f"| {r['env']} | {r['batch']} | {r['steps'] / r['total']:.0f} | {1000 * r['graph'] / r['steps']:.2f} | "
-                f"{1000 * r['model'] / r['steps']:.2f} | {r['speedup']:.2f}x |"
-            )
-            lines.append(line)
-            print(line, flush=True)
+    for threads in args.threads:
+        torch.set_num_threads(threads)
+        for ckpt in args.checkpoints:
+            for r in measure(ckpt, args.rollouts, args.steps, args.batches, args.repeats):
+                per_step = [1000 * r[part] / r["steps"] for part in ("graph", "model")]
+                line = (
+                    f"| {r['env']} | {threads} | {r['batch']} | {r['steps'] / r['total']:.0f} | "
+                    f"{per_step[0]:.2f} | {per_step[1]:.2f} | {r['speedup']:.2f}x |"
+                )
+                lines.append(line)
+                print(line, flush=True)
     if args.out:
+        counts = [str(t) for t in args.threads]
         command = (
             f"python benchmarks/batched_rollouts.py --checkpoints <checkpoints> --rollouts {args.rollouts} "
-            f"--steps {args.steps} --batches {' '.join(map(str, args.batches))} --threads {args.threads}"
+            f"--steps {args.steps} --batches {' '.join(map(str, args.batches))} --repeats {args.repeats} "
+            f"--threads {' '.join(counts)}"
         )
-        replace_section(args.out, "batched_rollouts", provenance(command, args.threads) + "\n\n" + "\n".join(lines))
+        made_by = provenance(command, " and ".join(counts))
+        replace_section(args.out, "batched_rollouts", made_by + "\n\n" + "\n".join(lines))
 
 
 if __name__ == "__main__":

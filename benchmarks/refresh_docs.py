@@ -13,11 +13,10 @@
 - `--seeds`: runs of the envs as typed with several seeds (`seed=<k>`): the `seeds` section of
   docs/hard_cases.md (benchmarks/seed_spread.py), and the long-rollout benchmark then takes every
   one of their checkpoints instead of the typed runs';
-- `--sweeps`: the ablation sweeps' dirs (or folders of them): the `report` section of docs/results.md
-  (dpi.report);
-- `--table1`: the parts of the `table1_cpu` sweep (one sweep dir per env, or the report.json of an
-  earlier report of some parts, e.g. docs/figures/table1/report.json): the `table1` section of
-  docs/results.md (dpi.report);
+- `--table1` and `--sweeps`: the parts of the `table1_cpu` sweep (one sweep dir per env, or the
+  report.json of an earlier report of some parts, e.g. docs/figures/table1/report.json) and the
+  ablation sweeps' dirs: one report of them all, so that each env's baselines and variants are timed
+  in one process, in the `table1` section of docs/results.md (dpi.report);
 - `--reference`: the FleX rollouts: the simulator comparison of docs/simulator.md (replays and fresh
   draws, benchmarks/compare_flex.py); videos then show FleX's rollout 0;
 - `speed` (with `--reference`; the typed runs' checkpoints and data where given): docs/speed.md, the
@@ -26,7 +25,7 @@
   advanced together (batched_rollouts.py) and training throughput on `--data` (train_speed.py).
 
 Each part runs the documented command of its own script, which writes its section with the command,
-date and hardware; `--parts` picks some of typed, seeds, hard_cases, render, report, table1, simulator, speed
+date and hardware; `--parts` picks some of typed, seeds, hard_cases, render, table1, simulator, speed
 (default: all that the given inputs allow).
 """
 
@@ -44,7 +43,7 @@ from dpi.evaluation import flex_dir
 from dpi.provenance import provenance, replace_section
 
 ROOT = Path(__file__).resolve().parents[1]
-PARTS = ("typed", "seeds", "hard_cases", "render", "report", "table1", "simulator", "speed")
+PARTS = ("typed", "seeds", "hard_cases", "render", "table1", "simulator", "speed")
 DOCS = ROOT / "docs"
 
 
@@ -75,7 +74,8 @@ def speed(reference: Path, checkpoints: dict[str, list[Path]], data: Path) -> No
     run("benchmarks/precision.py", "--reference", str(reference), "--checkpoints", *ckpts, "--out", out)
     run("benchmarks/scaling.py", "--out", out, "--figure", "docs/figures/scaling.png")
     if ckpts:
-        run("benchmarks/batched_rollouts.py", "--checkpoints", *ckpts, "--out", out)
+        batches = ("--batches", "1", "10", "20", "--repeats", "2", "--threads", "1", "2")
+        run("benchmarks/batched_rollouts.py", "--checkpoints", *ckpts, *batches, "--out", out)
         run("benchmarks/train_speed.py", "--data", str(data), "--envs", *sorted(checkpoints), "--out", out)
 
 
@@ -134,11 +134,10 @@ def main() -> None:
         run("benchmarks/hard_cases.py", "--checkpoints", *ckpts, "--rollouts", "3", "--out", "docs/hard_cases.md")
     if checkpoints and "render" in parts:
         render_videos(checkpoints, args.reference, args.threads)
-    for sweeps, section in ((args.sweeps, "report"), (args.table1, "table1")):
-        if sweeps and section in parts:
-            inputs = "inputs=[" + ",".join(str(s) for s in sweeps) + "]"
-            docs = ("docs=docs/results.md", f"section={section}")
-            run("-m", "dpi.report", inputs, *docs, f"threads={args.threads}", "timing.repeats=5")
+    if (args.table1 or args.sweeps) and "table1" in parts:
+        inputs = "inputs=[" + ",".join(str(s) for s in [*args.table1, *args.sweeps]) + "]"
+        docs = ("docs=docs/results.md", "section=table1")
+        run("-m", "dpi.report", inputs, *docs, f"threads={args.threads}", "timing.repeats=5")
     if args.reference and "simulator" in parts:
         for mode in ("replay", "fresh"):
             extra = ["--rollouts", "10"] if mode == "fresh" else []

@@ -15,7 +15,7 @@ from pathlib import Path
 import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from dpi.entry import finish, json_safe, output_dir
 from dpi.errors import UserError, exit_on_user_error
@@ -43,6 +43,14 @@ SETTINGS = ("seed", "sweep_name", *(key for key, _ in ABLATIONS.values()))
 PER_ROLLOUT = ("rollout_mse_per_rollout", "flex/rollout_mse_per_rollout")
 
 
+def _config(run: Run) -> dict:
+    """The env and model configs that a later report builds the run's model from to time it again (none
+    for a run joined from a report.json that did not keep them)."""
+    if run.joined_from is not None and "config" not in run.metrics:
+        return {}
+    return {"config": {part: OmegaConf.to_container(run.config[part], resolve=True) for part in ("env", "model")}}
+
+
 def run_entries(runs: list[Run], times: list[dict], made_by: str) -> list[dict]:
     """report.json's runs: what each run measured, its settings, and its times as re-measured here (or as
     the earlier report they came from measured them: `timed_by`)."""
@@ -63,6 +71,7 @@ def run_entries(runs: list[Run], times: list[dict], made_by: str) -> list[dict]:
                 **{k: m.get(k) for k in ("train_steps", "train_seconds", "checkpoint_stable")},
                 **{k: m[k] for k in PER_ROLLOUT if k in m},
                 "settings": {k: run.setting(k) for k in SETTINGS},
+                **_config(run),
                 **timed,
                 "timed_by": run.timed_by or made_by,
             }
@@ -145,6 +154,7 @@ def report(cfg: DictConfig) -> dict:
             "env": env,
             "model": p["model"],
             "variant": p["variant"] or "preset",
+            "steps": p["steps"],
             "graph ms/step": f"{p['graph_ms']:.2f}",
             "model ms/step": f"{p['model_ms']:.2f}",
             "valid rollout MSE (x1e-2)": f"{p['mse'] / 1e-2:.3g}",
@@ -169,14 +179,24 @@ def report(cfg: DictConfig) -> dict:
 
 
 def _times(runs: list[Run], cfg: DictConfig) -> list[dict]:
-    """Each run's step times: measured here in one process, or, for the runs of an earlier report, its
-    own. Every env's models keep one timing (one process, one thread count) so that they compare."""
+    """Each run's step times, measured here in one process; an env whose runs all come from one earlier
+    report keeps that report's times. Every env's models keep one timing (one process, one thread
+    count), so that they compare: an env with new run dirs times its joined runs again, from their config."""
     for env in sorted({run.env for run in runs}):
-        sources = {run.timed_by for run in runs if run.env == env}
-        if len(sources) > 1:
+        mine = [run for run in runs if run.env == env]
+        joined = [run for run in mine if run.joined_from is not None]
+        if len(joined) < len(mine):
+            for run in joined:
+                if "config" not in run.metrics:  # its report.json entry
+                    raise UserError(
+                        f"inputs: {run.joined_from}: its {env} runs hold no config (made by an older dpi.report), so "
+                        f"they cannot be timed again beside {env}'s run dirs; give their run dirs instead"
+                    )
+                run.timed, run.timed_by = None, None
+        elif len({run.timed_by for run in joined}) > 1:
             raise UserError(
-                f"inputs: {env} has runs from more than one timing (this report and/or earlier report.json files); "
-                "an env's models are timed in one process, so give all its run dirs or one report.json that holds them"
+                f"inputs: {env}'s runs come from more than one earlier report (one timing each); give one run dir "
+                f"of {env} beside them, and every {env} model is timed again in this report"
             )
     for run in runs:
         if run.timed is not None and int(run.timed["threads"]) != int(cfg.threads):
@@ -198,8 +218,16 @@ def _timing_text(runs: list[Run], times: list[dict], cfg: DictConfig) -> str:
     if timed_on:
         text.append(
             f"Times are re-measured by this report in one process at {cfg.threads} torch thread(s), every model of "
-            f"an env on the same frames ({'; '.join(timed_on)}; {cfg.timing.steps} steps, median of "
-            f"{cfg.timing.repeats} interleaved passes), not the times the runs logged."
+            f"an env on the same frames ({'; '.join(timed_on)}; {cfg.timing.steps} steps, each from the "
+            f"ground-truth state of its frame, median of {cfg.timing.repeats} interleaved passes), not the times "
+            "the runs logged."
+        )
+    rebuilt = sorted({run.env for run in runs if run.joined_from is not None and run.timed is None})
+    if rebuilt:
+        text.append(
+            f"Runs of {', '.join(rebuilt)} joined from an earlier report.json are timed on a model built from their "
+            "config (untrained: the graphs come from the ground truth, so a step's work is the checkpoint's); "
+            "their errors are the runs' own."
         )
     carried: dict[str, list[str]] = {}
     for run in runs:

@@ -84,9 +84,28 @@ def test_a_tiny_sweep_runs_in_parallel_and_the_report_retimes_every_run(simulate
     table = text.split("## Rollout MSE per env and model")[1].split("Runs:")[0]
     assert table in (tmp_path / "joined" / "report.md").read_text()
     assert "come from an earlier report" in (tmp_path / "joined" / "report.md").read_text()
-    # one env timed twice (its report.json and its run dirs again) would not compare: refused
-    mixed = cli("dpi.report", f"inputs=[{out / 'report.json'},{tmp_path / 'sweep'}]", check=False)
-    assert mixed.returncode == 2 and "more than one timing" in mixed.stderr
+    # a new run dir of the env beside the report.json: every model of the env is timed again in one process,
+    # the joined run on a model built from its config (its graphs, from the ground truth, are the checkpoint's)
+    first = sorted((tmp_path / "sweep").glob("*/metrics.json"))[0].parent
+    mixed = cli(
+        "dpi.report",
+        f"inputs=[{out / 'report.json'},{first}]",
+        f"hydra.run.dir={tmp_path / 'mixed'}",
+        f"reference_dir={tmp_path / 'no_flex'}",
+        "timing.steps=3",
+        "timing.repeats=1",
+    )
+    assert "2 runs: timing every model" in mixed.stdout  # the run in both inputs counts once
+    retimed = json.loads((tmp_path / "mixed" / "report.json").read_text())["runs"]
+    assert len({run["timed_by"] for run in retimed}) == 1 and retimed[0]["timed_by"] != report["runs"][0]["timed_by"]
+    relations = {run["dir"]: run["relations_per_step"] for run in report["runs"]}
+    assert {run["dir"]: run["relations_per_step"] for run in retimed} == relations
+    assert "timed on a model built from their config" in (tmp_path / "mixed" / "report.md").read_text()
+    # a report.json made before it kept configs cannot be timed again: refused, naming it
+    older = tmp_path / "older.json"
+    older.write_text(json.dumps({"runs": [{k: v for k, v in run.items() if k != "config"} for run in report["runs"]]}))
+    refused = cli("dpi.report", f"inputs=[{older},{first}]", check=False)
+    assert refused.returncode == 2 and f"{older}: its ricegrip runs hold no config" in refused.stderr
 
 
 def test_a_sweep_job_refuses_to_simulate_the_data_the_others_read(tmp_path):

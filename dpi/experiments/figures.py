@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import matplotlib.ticker  # noqa: E402
 
 from dpi.experiments.runs import Run  # noqa: E402
-from dpi.experiments.tables import groups, pareto_front, pooled  # noqa: E402
+from dpi.experiments.tables import groups, pareto_front, pooled, train_steps  # noqa: E402
 
 # sweep name prefix -> (the setting it varies, axis label)
 ABLATIONS = {
@@ -105,6 +105,7 @@ def speed_error_points(runs: list[Run], times: list[dict]) -> dict[str, list[dic
             {
                 "model": model,
                 "variant": variant,
+                "steps": train_steps([runs[i] for i in members]),
                 "graph_ms": sum(times[i]["graph_ms_per_step"] for i in members) / len(members),
                 "model_ms": sum(times[i]["model_ms_per_step"] for i in members) / len(members),
                 "mse": mse[0] if mse else math.inf,
@@ -127,9 +128,9 @@ def _short(override: str) -> str:
 def plot_speed_error(per_env: dict[str, list[dict]], path: Path, caption: str) -> None:
     """Per env: rollout MSE against ms per step, every model and variant, the Pareto front joined."""
     fig, axes = plt.subplots(1, len(per_env), figsize=(4.2 * len(per_env), 4), squeeze=False)
+    models = sorted({p["model"] for points in per_env.values() for p in points})  # one colour per model in every panel
     for ax, (env, points) in zip(axes[0], per_env.items()):
         shown = [p for p in points if math.isfinite(p["mse"])]
-        models = sorted({p["model"] for p in shown})
         for p in shown:
             colour = f"C{models.index(p['model'])}"
             ax.scatter(p["graph_ms"] + p["model_ms"], p["mse"], color=colour, edgecolor="k" if p["front"] else None)
@@ -139,7 +140,7 @@ def plot_speed_error(per_env: dict[str, list[dict]], path: Path, caption: str) -
         ax.plot(
             [p["graph_ms"] + p["model_ms"] for p in front], [p["mse"] for p in front], "k:", lw=1, label="Pareto front"
         )
-        for model in models:
+        for model in sorted({p["model"] for p in shown}):
             ax.scatter([], [], color=f"C{models.index(model)}", label=model)
         times = [p["graph_ms"] + p["model_ms"] for p in shown]
         if times and max(times) > 10 * min(times):  # a log axis only where the times span a decade

@@ -1,5 +1,5 @@
 """Finished `dpi.train` runs on disk: each run dir's metrics.json, config and overrides; or the runs of an
-earlier report (its report.json), with the times that report measured."""
+earlier report (its report.json), with their env and model configs and the times that report measured."""
 
 from __future__ import annotations
 
@@ -29,6 +29,7 @@ class Run:
     overrides: list[str]
     timed: dict | None = None  # its step times as an earlier report measured them (None: not timed yet)
     timed_by: str | None = None  # that report's provenance line
+    joined_from: Path | None = None  # the report.json it came from (None: a run dir)
 
     @property
     def env(self) -> str:
@@ -55,6 +56,8 @@ class Run:
     @property
     def data_dir(self) -> Path:
         """The run's data dir; a relative one is read from the folder the run was started in."""
+        if self.joined_from is not None:
+            raise ValueError(f"{self.dir}: a run joined from {self.joined_from} has no data dir")
         path = Path(str(self.setting("paths.data_dir")))
         hydra_file = self.dir / ".hydra" / "hydra.yaml"
         if path.is_absolute() or not hydra_file.is_file():
@@ -84,7 +87,8 @@ def read_run(folder: Path) -> Run:
 
 
 # What a report.json entry must hold to stand for its run in a later report: its identity, settings,
-# and the step times the report measured (`TIMES`, plus `relations_per_step` and `timed_on` where kept).
+# and the step times the report measured (`TIMES`, plus `relations_per_step` and `timed_on` where kept);
+# with its `config` (env and model) a later report can also time its model again.
 TIMES = ("graph_ms_per_step", "model_ms_per_step", "threads")
 REPORT_KEYS = ("dir", "env", "model", "overrides", "settings", *TIMES, "timed_by")
 
@@ -102,27 +106,29 @@ def read_report(path: Path) -> list[Run]:
         missing = [key for key in REPORT_KEYS if key not in entry]
         if missing:
             raise UserError(f"inputs: {path}, run {k}: no {', '.join(missing)} (made by an older dpi.report?)")
-        config = OmegaConf.create({})
+        config = OmegaConf.create(entry.get("config", {}))
         for key, value in entry["settings"].items():
             OmegaConf.update(config, key, value)
         times = {key: entry[key] for key in TIMES}
         times |= {key: entry[key] for key in ("relations_per_step", "timed_on") if key in entry}
         metrics = {key: value for key, value in entry.items() if value is not None}  # null: not measured
-        runs.append(Run(Path(entry["dir"]), metrics, config, list(entry["overrides"]), times, entry["timed_by"]))
+        runs.append(Run(Path(entry["dir"]), metrics, config, list(entry["overrides"]), times, entry["timed_by"], path))
     for entry in report.get("not_applicable", []):  # a model that does not fit the scene: no times, no errors
-        runs.append(Run(Path(entry["dir"]), {**entry, "skipped": True}, OmegaConf.create({}), []))
+        runs.append(Run(Path(entry["dir"]), {**entry, "skipped": True}, OmegaConf.create({}), [], joined_from=path))
     return runs
 
 
 def find_runs(inputs: list[str | Path]) -> list[Run]:
     """Every finished run at or below each input (a run dir, a sweep dir or any folder of them; or an
-    earlier report's report.json), in path order, each once."""
+    earlier report's report.json), in path order, each once: a run given both as its dir and in a
+    report.json is read from its dir."""
     found: dict[Path, Run] = {}
+    joined: dict[Path, Run] = {}
     for given in inputs:
         root = Path(str(given))
         if root.is_file() and root.suffix == ".json":
             for run in read_report(root):
-                found.setdefault(Path(f"{root.resolve()}#{run.dir}"), run)
+                joined.setdefault(run.dir.resolve(), run)
             continue
         if not root.is_dir():
             raise UserError(f"inputs: no such directory {root}")
@@ -132,4 +138,4 @@ def find_runs(inputs: list[str | Path]) -> list[Run]:
             raise UserError(f"inputs: no finished dpi.train run (metrics.json with .hydra/) in {root}")
         for folder in folders:
             found.setdefault(folder.resolve(), read_run(folder))
-    return list(found.values())
+    return list(found.values()) + [run for key, run in joined.items() if key not in found]

@@ -57,6 +57,13 @@ def natural(text: str) -> list:
     return [float(part) if i % 2 else part for i, part in enumerate(re.split(r"(\d+(?:\.\d+)?)", text))]
 
 
+def train_steps(runs: list[Run]) -> str:
+    """The training steps of runs pooled in one row ("" for a model with nothing to train): rows of
+    different sweeps may differ in budget as well as in their variant."""
+    steps = sorted({int(run.metrics.get("train_steps") or 0) for run in runs} - {0})
+    return "/".join(str(s) for s in steps)
+
+
 def groups(runs: list[Run]) -> dict[tuple[str, str, str], list[int]]:
     """Indices of the runs per (env, model, variant): runs that differ only in their seed."""
     grouped: dict[tuple[str, str, str], list[int]] = {}
@@ -77,6 +84,7 @@ def results_table(runs: list[Run], times: list[dict]) -> list[dict]:
                 "model": model,
                 "variant": variant or "preset",
                 "seeds": len(chosen),
+                "steps": train_steps(chosen),
                 "valid rollout MSE (x1e-2)": spread(pooled(chosen, "rollout_mse")),
                 "FleX rollout MSE (x1e-2)": spread(pooled(chosen, "flex/rollout_mse")),
                 "paper, FleX (x1e-2)": "" if paper is None else paper,

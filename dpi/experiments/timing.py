@@ -1,13 +1,17 @@
 """Step times of many runs' models measured in one process, on the same frames, interleaved.
 
 Times that runs report themselves come from different processes and moments of a shared machine; these
-are comparable: every model rolls out the same frames of its env, round-robin over `repeats` passes
-(a load spike hits every model alike), and each keeps the median pass.
+are comparable: every model steps through the same frames of its env, round-robin over `repeats` passes
+(a load spike hits every model alike), and each keeps the median pass. Each step starts from the
+ground-truth state of its frame, so the graphs, and with them a step's work, do not depend on what the
+model predicts: a model built untrained from a run's config times as its checkpoint would, which lets
+a later report time the runs of an earlier one again beside new ones.
 """
 
 from __future__ import annotations
 
 import statistics
+import time
 from pathlib import Path
 
 import torch
@@ -20,8 +24,9 @@ from dpi.graph.builder import GraphBuilder
 from dpi.io.rollouts import Rollout, RolloutSet, split_paths
 from dpi.io.stats import load_or_compute_stats
 from dpi.model.build import build_model
-from dpi.rollout import StepTimer, rollout_model
+from dpi.rollout import StepTimer, predict_positions
 from dpi.scene import Scene
+from dpi.state import read_states
 from tasks.checkpoints import load_task
 
 
@@ -29,18 +34,42 @@ def run_env(run: Run) -> dict:
     return OmegaConf.to_container(run.config.env, resolve=True)
 
 
-def run_model(run: Run) -> torch.nn.Module:
-    """The run's selected checkpoint; a model with nothing to train (no checkpoint) rebuilt from its config."""
-    if run.metrics.get("checkpoint"):
+def run_model(run: Run, data_dir: Path | None = None) -> torch.nn.Module:
+    """The run's selected checkpoint; without one (a model with nothing to train, or a run joined from an
+    earlier report.json) a model built from its config, normalised by the training split in `data_dir`
+    (default: the run's own data dir)."""
+    if run.metrics.get("checkpoint") and run.joined_from is None:
         return load_task(run.metrics["checkpoint"]).model
     env, model = run_env(run), OmegaConf.to_container(run.config.model, resolve=True)
-    stats = load_or_compute_stats(RolloutSet(split_paths(run.data_dir, env["name"], "train")))
+    stats = load_or_compute_stats(RolloutSet(split_paths(data_dir or run.data_dir, env["name"], "train")))
     return build_model(model, Scene.for_model(env, model), stats).eval()
+
+
+@torch.no_grad()
+def time_steps(model: torch.nn.Module, builder: GraphBuilder, rollout: Rollout, where: str) -> StepTimer:
+    """One forward step from the ground-truth state of every frame after the history, timed."""
+    scene, timer = builder.scene, StepTimer()
+    structure = builder.structure(
+        rollout.positions[0], rollout.material, rollout.instance, rollout.clusters, rollout.shape_half_extents, where
+    )
+    params = builder.physical_params(rollout.attrs, where=where)
+    for t in range(scene.history, rollout.num_frames - 1):
+        state = read_states(rollout, t, scene.history, scene.dt, scene.has_plastic)[0]
+        started = time.perf_counter()
+        graph = builder.graph(structure, state, params=params)
+        built = time.perf_counter()
+        predict_positions(model, graph, like=state.positions)
+        timer.graph_seconds += built - started
+        timer.model_seconds += time.perf_counter() - built
+        timer.relations += graph.edge_index.shape[1]
+        timer.steps += 1
+    return timer
 
 
 def timing_frames(run: Run, reference_dir: str | Path, steps: int) -> tuple[Rollout, str]:
     """The frames an env's models are timed on: its first FleX reference rollout where present, else the
-    first valid rollout of the run's data; `steps` steps after the history. Also where they came from."""
+    first valid rollout of the run's data; `steps` steps after the history. Also where they came from.
+    `run` is a run dir (not a joined run) of the env."""
     env = run_env(run)
     source = flex_dir(reference_dir, env)
     if (source / "valid").is_dir():
@@ -52,19 +81,18 @@ def timing_frames(run: Run, reference_dir: str | Path, steps: int) -> tuple[Roll
 
 
 def time_runs(runs: list[Run], reference_dir: str | Path, steps: int, repeats: int) -> list[dict]:
-    """Per run: ms per step for the graph and the model, relations per step, and the frames used."""
-    frames = {}
+    """Per run: ms per step for the graph and the model, relations per step, and the frames used. Every
+    env needs a run dir among `runs` (its frames and data); joined runs are timed on their config."""
+    frames, data_dirs = {}, {}
     for run in runs:
-        if run.env not in frames:
-            frames[run.env] = timing_frames(run, reference_dir, steps)
-    models = [run_model(run) for run in tqdm(runs, desc="loading models", unit="run")]
+        if run.env not in frames and run.joined_from is None:
+            frames[run.env], data_dirs[run.env] = timing_frames(run, reference_dir, steps), run.data_dir
+    models = [run_model(run, data_dirs[run.env]) for run in tqdm(runs, desc="loading models", unit="run")]
     builders = [GraphBuilder(m.scene, "kdtree", **m.graph_settings) for m in models]
     passes: list[list[StepTimer]] = [[] for _ in runs]
     for attempt in tqdm(range(repeats + 1), desc="timing passes", unit="pass"):
         for i, (run, model, builder) in enumerate(zip(runs, models, builders)):
-            timer = StepTimer()
-            rollout = frames[run.env][0]
-            rollout_model(model, builder, rollout, builder.scene.dt, where=str(run.dir), timer=timer)
+            timer = time_steps(model, builder, frames[run.env][0], where=str(run.dir))
             if attempt > 0:  # the first pass warms caches and allocators
                 passes[i].append(timer)
     results = []
