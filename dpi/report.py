@@ -46,7 +46,7 @@ PER_ROLLOUT = ("rollout_mse_per_rollout", "flex/rollout_mse_per_rollout")
 def _config(run: Run) -> dict:
     """The env and model configs that a later report builds the run's model from to time it again (none
     for a run joined from a report.json that did not keep them)."""
-    if run.joined_from is not None and "config" not in run.metrics:
+    if not run.has_config:
         return {}
     return {"config": {part: OmegaConf.to_container(run.config[part], resolve=True) for part in ("env", "model")}}
 
@@ -187,7 +187,7 @@ def _times(runs: list[Run], cfg: DictConfig) -> list[dict]:
         joined = [run for run in mine if run.joined_from is not None]
         if len(joined) < len(mine):
             for run in joined:
-                if "config" not in run.metrics:  # its report.json entry
+                if not run.has_config:
                     raise UserError(
                         f"inputs: {run.joined_from}: its {env} runs hold no config (made by an older dpi.report), so "
                         f"they cannot be timed again beside {env}'s run dirs; give their run dirs instead"

@@ -68,6 +68,14 @@ def predict_positions(
     return actual.to(**back), None if rest is None else rest.to(**back)
 
 
+def rollout_statics(builder: GraphBuilder, rollout: Rollout, where: str) -> tuple[RolloutStructure, torch.Tensor]:
+    """What is fixed over a rollout: its structure (from frame 0) and physical parameters (1, P)."""
+    structure = builder.structure(
+        rollout.positions[0], rollout.material, rollout.instance, rollout.clusters, rollout.shape_half_extents, where
+    )
+    return structure, builder.physical_params(rollout.attrs, where=where)
+
+
 def first_state(rollout: Rollout, history: int, dt: float, plastic: bool) -> FrameState:
     """The state at frame H, where an open-loop rollout starts."""
     return read_states(rollout, history, history, dt, plastic)[0]
@@ -144,19 +152,10 @@ class _RolloutRun:
     @classmethod
     def start(cls, builder: GraphBuilder, rollout: Rollout, where: str, dt: float) -> _RolloutRun:
         scene = builder.scene
-        structure = builder.structure(
-            rollout.positions[0],
-            rollout.material,
-            rollout.instance,
-            rollout.clusters,
-            rollout.shape_half_extents,
-            where=where,
-        )
         plastic = scene.has_plastic
         return cls(
             rollout,
-            structure,
-            builder.physical_params(rollout.attrs, where=where),
+            *rollout_statics(builder, rollout, where),
             first_state(rollout, scene.history, dt, plastic),
             torch.from_numpy(rollout.positions).clone(),
             torch.from_numpy(rollout.rest_positions).clone() if plastic else None,

@@ -54,6 +54,11 @@ class Run:
         return OmegaConf.select(self.config, key)
 
     @property
+    def has_config(self) -> bool:
+        """Whether its env and model configs are known (a run dir; a joined run whose report.json kept them)."""
+        return self.joined_from is None or "config" in self.metrics
+
+    @property
     def data_dir(self) -> Path:
         """The run's data dir; a relative one is read from the folder the run was started in."""
         if self.joined_from is not None:

@@ -24,7 +24,7 @@ from dpi.graph.builder import GraphBuilder
 from dpi.io.rollouts import Rollout, RolloutSet, split_paths
 from dpi.io.stats import load_or_compute_stats
 from dpi.model.build import build_model
-from dpi.rollout import StepTimer, predict_positions
+from dpi.rollout import StepTimer, predict_positions, rollout_statics
 from dpi.scene import Scene
 from dpi.state import read_states
 from tasks.checkpoints import load_task
@@ -49,10 +49,7 @@ def run_model(run: Run, data_dir: Path | None = None) -> torch.nn.Module:
 def time_steps(model: torch.nn.Module, builder: GraphBuilder, rollout: Rollout, where: str) -> StepTimer:
     """One forward step from the ground-truth state of every frame after the history, timed."""
     scene, timer = builder.scene, StepTimer()
-    structure = builder.structure(
-        rollout.positions[0], rollout.material, rollout.instance, rollout.clusters, rollout.shape_half_extents, where
-    )
-    params = builder.physical_params(rollout.attrs, where=where)
+    structure, params = rollout_statics(builder, rollout, where)
     for t in range(scene.history, rollout.num_frames - 1):
         state = read_states(rollout, t, scene.history, scene.dt, scene.has_plastic)[0]
         started = time.perf_counter()
