@@ -3,11 +3,12 @@ over episodes), planning seconds per executed step, model and simulator steps; r
 against the truth; a picture of an episode; and, with --timing, random shooting's 20 candidates rolled
 out as one batch against one after another, in one process.
 
-    python benchmarks/control_report.py --runs <dpi.control run dir> ... [--timing <ckpt> ...]
-                                        [--threads 1] [--out docs/control.md] [--section control]
+    python benchmarks/control_report.py [--runs <dpi.control run dir> ...] [--timing <ckpt> ...]
+                                        [--threads 1 2] [--out docs/control.md] [--section control]
 
 Runs of one env (split by control.first_episode) are pooled. With --out the tables replace the
-`--section` section of that Markdown file and the pictures go to docs/figures/<section>/.
+`--section` section of that Markdown file (the pictures go to docs/figures/<section>/) and the
+timing table the `--timing-section` one (control_batch), at each of `--threads`.
 """
 
 from __future__ import annotations
@@ -109,20 +110,10 @@ def time_candidates(ckpt: Path, repeats: int) -> dict:
     return {"env": env.name, "steps": steps, "particles": len(episode.x), "one": one, "batched": batched}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--runs", type=Path, nargs="+", required=True)
-    parser.add_argument("--timing", type=Path, nargs="*", default=[])
-    parser.add_argument("--repeats", type=int, default=2)
-    parser.add_argument("--threads", type=int, default=1)
-    parser.add_argument("--out", type=Path)
-    parser.add_argument("--section", default="control", help="the Markdown section and figure folder written")
-    args = parser.parse_args()
-    torch.set_num_threads(args.threads)
-    pooled = read_runs(args.runs)
-    figures = args.out.parent / "figures" / args.section if args.out else None
+def method_sections(runs: list[Path], figures: Path | None, section: str) -> list[str]:
+    """Per env: its commands, the method table, rs_to_id's estimates, a picture of its first episode."""
     body = []
-    for env, entry in sorted(pooled.items()):
+    for env, entry in sorted(read_runs(runs).items()):
         episodes = entry["episodes"]
         body += [f"### {env}: {len(episodes)} episodes", "", *[f"- `{c}`" for c in entry["commands"]], ""]
         body += method_table(episodes) + [""]
@@ -135,28 +126,56 @@ def main() -> None:
         if figures and picture.is_file():
             figures.mkdir(parents=True, exist_ok=True)
             shutil.copy(picture, figures / f"{env}.png")
-            body += [f"![{env}: start, target and each method's result](figures/{args.section}/{env}.png)", ""]
-    if args.timing:
-        body += [
-            "### Random shooting's candidates: one batch against one by one",
-            "",
-            "| env | particles | steps | 20 one by one (s) | 20 as one batch (s) | batch speed-up |",
-            "| --- | --- | --- | --- | --- | --- |",
-        ]
-        for ckpt in args.timing:
-            t = time_candidates(ckpt, args.repeats)
-            body.append(
-                f"| {t['env']} | {t['particles']} | {t['steps']} | {t['one']:.1f} | {t['batched']:.1f} | "
+            body += [f"![{env}: start, target and each method's result](figures/{section}/{env}.png)", ""]
+    return body
+
+
+def timing_table(checkpoints: list[Path], threads: list[int], repeats: int) -> list[str]:
+    lines = [
+        "| env | threads | particles | steps | 20 one by one (s) | 20 as one batch (s) | batch speed-up |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for count in threads:
+        torch.set_num_threads(count)
+        for ckpt in checkpoints:
+            t = time_candidates(ckpt, repeats)
+            lines.append(
+                f"| {t['env']} | {count} | {t['particles']} | {t['steps']} | {t['one']:.1f} | {t['batched']:.1f} | "
                 f"{t['one'] / t['batched']:.2f}x |"
             )
-        body.append("")
-    command = "python benchmarks/control_report.py --runs <run dirs>"
-    command += " --timing <checkpoints>" if args.timing else ""
-    command += f" --section {args.section}" if args.section != "control" else ""
-    text = "\n".join([provenance(command, args.threads), "", *body])
-    print(text)
-    if args.out:
-        replace_section(args.out, args.section, text)
+            print(lines[-1], flush=True)
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--runs", type=Path, nargs="*", default=[])
+    parser.add_argument("--timing", type=Path, nargs="*", default=[])
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--threads", type=int, nargs="+", default=[1], help="the first also runs the methods' report")
+    parser.add_argument("--out", type=Path)
+    parser.add_argument("--section", default="control", help="the Markdown section and figure folder written")
+    parser.add_argument("--timing-section", default="control_batch", help="the Markdown section --timing writes")
+    args = parser.parse_args()
+    if not args.runs and not args.timing:
+        parser.error("give --runs (dpi.control run dirs), --timing (checkpoints), or both")
+    if args.runs:
+        torch.set_num_threads(args.threads[0])
+        figures = args.out.parent / "figures" / args.section if args.out else None
+        command = "python benchmarks/control_report.py --runs <run dirs>"
+        command += f" --section {args.section}" if args.section != "control" else ""
+        text = "\n".join([provenance(command, args.threads[0]), "", *method_sections(args.runs, figures, args.section)])
+        print(text)
+        if args.out:
+            replace_section(args.out, args.section, text)
+    if args.timing:
+        counts = " ".join(map(str, args.threads))
+        command = "python benchmarks/control_report.py --timing <checkpoints>"
+        command += f" --threads {counts} --repeats {args.repeats}"
+        lines = timing_table(args.timing, args.threads, args.repeats)
+        if args.out:
+            made_by = provenance(command, " and ".join(map(str, args.threads)))
+            replace_section(args.out, args.timing_section, made_by + "\n\n" + "\n".join(lines))
 
 
 if __name__ == "__main__":

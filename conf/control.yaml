@@ -16,7 +16,7 @@ control:
   seed: 0                    # episode k's start and target come from (seed, k); its candidates too
   samples: 20                # random shooting's candidates
   lr: 0.003                  # trajectory optimisation: RMSprop's learning rate
-  batch: 1                   # candidates per model call (on the CPU one at a time is fastest: docs/control.md)
+  batch: 20                  # candidates per model call (one batch: 1.0-1.9x one at a time at 1 thread, docs/control.md)
   id_iterations: 10          # rs_to_id: Adam steps on the parameters after each executed part (a model rollout each)
   id_lr: 0.05
   figures: true              # a picture per episode: target and each method's result

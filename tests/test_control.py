@@ -54,6 +54,16 @@ def test_the_box_follows_its_velocity_plan_and_stays_in_the_samplers_range():
     assert moved[0] == pytest.approx(x0)
 
 
+def short_planner(model, env_name: str, settings: PlanSettings) -> Planner:
+    """A planner over a few frames: FluidShake's window of 4, RiceGrip's one grip of 4 frames."""
+    builder = GraphBuilder(model.scene, "kdtree", **model.graph_settings)
+    if env_name == "fluidshake":
+        control = ShakeControl(env_config(env_name), window=4, start_frame=3)
+    else:
+        control = GripControl(env_config(env_name, frames=4), grips=1)
+    return Planner(model, builder, control, settings)
+
+
 def directional_check(loss_of, plan: torch.Tensor, eps: float) -> tuple[float, float]:
     """Autograd's and central differences' derivative of loss_of along a random direction."""
     direction = torch.randn(plan.shape, generator=torch.Generator().manual_seed(0), dtype=plan.dtype)
@@ -68,12 +78,8 @@ def directional_check(loss_of, plan: torch.Tensor, eps: float) -> tuple[float, f
 @pytest.mark.parametrize("env_name", ["fluidshake", "ricegrip"])
 def test_model_rollouts_over_plans_have_the_gradients_of_finite_differences(simulated_data, env_name):
     model = tiny_model(env_name, simulated_data).double()
-    builder = GraphBuilder(model.scene, "kdtree", **model.graph_settings)
-    if env_name == "fluidshake":
-        control = ShakeControl(env_config(env_name), window=4, start_frame=3)
-    else:
-        control = GripControl(env_config(env_name, frames=4), grips=1)
-    planner = Planner(model, builder, control, PlanSettings())
+    planner = short_planner(model, env_name, PlanSettings())
+    builder, control = planner.builder, planner.control
     episode = control.start(np.random.default_rng(1))
     structure = planner.structure(episode)
     plan = control.sample(episode, np.random.default_rng(2), 1)[0].double()
@@ -91,6 +97,23 @@ def test_model_rollouts_over_plans_have_the_gradients_of_finite_differences(simu
     if env_name == "ricegrip":  # the physical parameters too (system identification differentiates them)
         analytic, numeric = directional_check(lambda q: end(plan, q), params, eps=1e-4)
         assert analytic != 0 and analytic == pytest.approx(numeric, rel=2e-2)
+
+
+@pytest.mark.parametrize("env_name", ["fluidshake", "ricegrip"])
+def test_candidates_in_one_batch_end_where_they_end_one_by_one(simulated_data, env_name):
+    model = tiny_model(env_name, simulated_data).eval()
+    planner = short_planner(model, env_name, PlanSettings(batch=5))
+    control = planner.control
+    episode = control.start(np.random.default_rng(1))
+    structure = planner.structure(episode)
+    plans = control.sample(episode, np.random.default_rng(2), 5)
+    params = planner.true_params(episode)
+    with torch.no_grad():
+        batched = planner.final_positions(episode, structure, plans, params)
+        planner.settings.batch = 1
+        alone = planner.final_positions(episode, structure, plans, params)
+    assert not torch.equal(batched[0], batched[1])  # the plans differ, and so do their ends
+    torch.testing.assert_close(batched, alone, rtol=0, atol=1e-5)
 
 
 def test_a_control_run_plans_every_method_on_a_tiny_model(simulated_data, tmp_path):

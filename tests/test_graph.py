@@ -9,7 +9,7 @@ from datamodules.rollouts import RolloutSamples
 from dpi.clustering import kmeans
 from dpi.errors import ConfigError
 from dpi.graph import NodeType, RelationType
-from dpi.graph.builder import GraphBuilder, root_means
+from dpi.graph.builder import GraphBuilder, RootMeans
 from dpi.graph.neighbors import radius_pairs
 from dpi.graph.shapes import box_surface_distance, box_surface_offsets
 from dpi.io.rollouts import RolloutFile, RolloutSet
@@ -175,7 +175,7 @@ def test_kmeans_is_deterministic_and_separates_blobs():
 
 def test_root_means():
     values = torch.tensor([[1.0, 0, 0], [3, 0, 0], [5, 5, 5], [0, 2, 0]])
-    means = root_means(values, torch.tensor([0, 0, -1, 1]), 2)
+    means = RootMeans.of(torch.tensor([0, 0, -1, 1]), 2)(values)
     torch.testing.assert_close(means, torch.tensor([[2.0, 0, 0], [0, 2, 0]]))
 
 

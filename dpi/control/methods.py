@@ -45,7 +45,7 @@ class PlanSettings:
     replan_every: int = 10  # frames (FluidShake) or grips (RiceGrip) between re-plans
     id_iterations: int = 10  # parameter estimation's Adam steps after each executed part
     id_lr: float = 0.05
-    batch: int = 1  # candidates per model call (20 in one batch is slower than one by one on a CPU: docs/control.md)
+    batch: int = 20  # candidates per model call (one batch of 20 beats one by one on a CPU too: docs/control.md)
 
 
 @dataclass

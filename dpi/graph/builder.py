@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import torch
@@ -46,6 +47,10 @@ class RolloutStructure:
     @property
     def num_nodes(self) -> int:
         return self.num_particles + self.num_shapes + self.num_roots
+
+    @cached_property
+    def root_means(self) -> RootMeans:
+        return RootMeans.of(self.root_of, self.num_roots)
 
 
 RELATIONS = ("radius", "complete", "static")
@@ -235,7 +240,7 @@ class GraphBuilder:
     @staticmethod
     def _nodes(structure: RolloutStructure, particle_values: torch.Tensor, shape_values: torch.Tensor) -> torch.Tensor:
         """Stack particle, shape and root rows (roots: the mean of their particles)."""
-        roots = root_means(particle_values, structure.root_of, structure.num_roots)
+        roots = structure.root_means(particle_values)
         return torch.cat([_real(particle_values), shape_values.to(roots.dtype), roots])
 
     @staticmethod
@@ -250,16 +255,30 @@ def _real(values: torch.Tensor) -> torch.Tensor:
     return values if values.dtype == torch.float64 else values.float()
 
 
-def root_means(values: torch.Tensor, root_of: torch.Tensor, num_roots: int) -> torch.Tensor:
-    """Mean of each root's particles. Shapes: values (N, ...), root_of (N,) -> (R, ...)."""
-    values = _real(values)
-    out = values.new_zeros((num_roots, *values.shape[1:]))
-    if num_roots == 0:
-        return out
-    member = root_of >= 0
-    out.index_add_(0, root_of[member], values[member])
-    counts = torch.bincount(root_of[member], minlength=num_roots).clamp_min(1)
-    return out / counts.view(-1, *([1] * (values.dim() - 1)))
+@dataclass
+class RootMeans:
+    """The mean of each root's particles, its indices found once per rollout (four calls per graph).
+
+    Shapes: members (M,) particles that have a root, root (M,) theirs, counts (R,) particles per root;
+    values (N, ...) -> (R, ...).
+    """
+
+    members: torch.Tensor
+    root: torch.Tensor
+    counts: torch.Tensor
+
+    @classmethod
+    def of(cls, root_of: torch.Tensor, num_roots: int) -> RootMeans:
+        """From each particle's root id (-1: none). Shapes: root_of (N,)."""
+        members = torch.nonzero(root_of >= 0).flatten()
+        root = root_of[members]
+        return cls(members, root, torch.bincount(root, minlength=num_roots).clamp_min(1))
+
+    def __call__(self, values: torch.Tensor) -> torch.Tensor:
+        values = _real(values)
+        out = values.new_zeros((len(self.counts), *values.shape[1:]))
+        out.index_add_(0, self.root, values.index_select(0, self.members))
+        return out / self.counts.view(-1, *([1] * (values.dim() - 1)))
 
 
 def _root_relations(

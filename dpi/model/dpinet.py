@@ -124,10 +124,12 @@ class DPINet(nn.Module):
         self.out_dim = 6 if self.scene.has_plastic else 3
         self.heads = heads
         materials = self.scene.materials
-        self.fluid_head = Predictor(effect, 3) if heads == "material" and Material.FLUID in materials else None
-        self.plastic_head = Predictor(effect, 6) if heads == "material" and Material.PLASTIC in materials else None
-        self.rigid_head = RigidHead(effect) if heads == "material" and Material.RIGID in materials else None
-        self.unified_head = Predictor(effect, self.out_dim) if heads == "unified" else None
+        per_material = {m: heads == "material" and m in materials for m in Material}
+        fuse = impl == "fast"  # the reference computes its predictors the plain way too
+        self.fluid_head = Predictor(effect, 3, fuse=fuse) if per_material[Material.FLUID] else None
+        self.plastic_head = Predictor(effect, 6, fuse=fuse) if per_material[Material.PLASTIC] else None
+        self.rigid_head = RigidHead(effect) if per_material[Material.RIGID] else None
+        self.unified_head = Predictor(effect, self.out_dim, fuse=fuse) if heads == "unified" else None
 
     @property
     def normalizer(self):

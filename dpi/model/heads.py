@@ -7,20 +7,27 @@ from torch import nn
 from torch_geometric.utils import scatter
 
 from dpi.graph.shapes import quat_to_matrix
+from dpi.model import fused
 from dpi.model.normalizer import Normalizer
 
 
 class Predictor(nn.Module):
-    """Linear-ReLU-Linear-ReLU-Linear. Shapes: (m, effect) -> (m, out)."""
+    """Linear-ReLU-Linear-ReLU-Linear (bias and ReLU fused into each product where that applies).
+    Shapes: (m, effect) -> (m, out)."""
 
-    def __init__(self, effect: int, out: int, hidden: int = 200):
+    def __init__(self, effect: int, out: int, hidden: int = 200, fuse: bool = True):
         super().__init__()
         self.linear_0 = nn.Linear(effect, hidden)
         self.linear_1 = nn.Linear(hidden, hidden)
         self.linear_2 = nn.Linear(hidden, out)
+        self.fuse = fuse
 
     def forward(self, h: torch.Tensor) -> torch.Tensor:
-        return self.linear_2(torch.relu(self.linear_1(torch.relu(self.linear_0(h)))))
+        if not (self.fuse and fused.usable(h)):
+            return self.linear_2(torch.relu(self.linear_1(torch.relu(self.linear_0(h)))))
+        for layer, relu in ((self.linear_0, True), (self.linear_1, True), (self.linear_2, False)):
+            h = fused.linear(h, layer.weight, layer.bias, relu)
+        return h
 
 
 class RigidHead(nn.Module):
@@ -35,7 +42,8 @@ class RigidHead(nn.Module):
 
     def __init__(self, effect: int, hidden: int = 200):
         super().__init__()
-        self.predictor = Predictor(effect, 7, hidden)
+        # plain: one row per object leaves nothing to fuse, and the rotation magnifies the fused rounding
+        self.predictor = Predictor(effect, 7, hidden, fuse=False)
         self.register_buffer("identity", torch.tensor([0.0, 0.0, 0.0, 1.0]), persistent=False)
 
     def forward(
