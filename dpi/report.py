@@ -99,7 +99,8 @@ def _speed_text(per_env: dict[str, list[dict]]) -> str:
         parts.append(f"{env}: {names}")
     return (
         "Each model and variant's valid rollout MSE against its ms per step (graph build plus model), per env; "
-        "circled points and the dotted line are the Pareto front (nothing both faster and more accurate). "
+        "circled points and the dotted line are the Pareto front (nothing both faster and more accurate); "
+        "a variant's label is left out where it would cover another's (the table below names every point). "
         "On the front: " + "; ".join(parts) + "."
     )
 

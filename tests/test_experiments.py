@@ -12,6 +12,7 @@ import pytest
 from omegaconf import OmegaConf
 
 from dpi.errors import UserError
+from dpi.experiments.figures import label_apart, plt
 from dpi.experiments.runs import Run, find_runs
 from dpi.experiments.tables import natural, pareto_front, pooled, spread
 from dpi.experiments.timing import run_model, timing_frames
@@ -156,6 +157,14 @@ def test_the_joblib_launcher_runs_as_many_jobs_as_the_cores_hold_at_the_threads_
 def test_the_pareto_front_keeps_what_nothing_beats_in_both_time_and_error():
     points = [(1.0, 5.0), (2.0, 3.0), (3.0, 4.0), (4.0, 1.0), (0.5, 9.0)]
     assert sorted(pareto_front(points)) == [0, 1, 3, 4]
+
+
+def test_crowded_labels_keep_the_first_and_leave_out_those_that_would_cover_it():
+    fig, ax = plt.subplots()
+    ax.set_xlim(0, 100), ax.set_ylim(0, 100)
+    label_apart(ax, [(10, 10, "roots=30"), (10.5, 10.2, "propagation_steps=2"), (80, 80, "roots=5")])
+    assert [t.get_text() for t in ax.texts] == ["roots=30", "roots=5"]
+    plt.close(fig)
 
 
 def test_a_rollout_that_left_the_scene_counts_as_diverged_not_in_the_mean():

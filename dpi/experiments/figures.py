@@ -53,9 +53,12 @@ def ablation_points(runs: list[Run], times: list[dict], ablation: str) -> list[d
     return points
 
 
+_LAYOUT = (0, 0.06, 1, 1)  # room for the caption at the bottom
+
+
 def _finish(fig, path: Path, caption: str) -> None:
     fig.text(0.01, 0.01, caption, fontsize=6, wrap=True)
-    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    fig.tight_layout(rect=_LAYOUT)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -134,8 +137,6 @@ def plot_speed_error(per_env: dict[str, list[dict]], path: Path, caption: str) -
         for p in shown:
             colour = f"C{models.index(p['model'])}"
             ax.scatter(p["graph_ms"] + p["model_ms"], p["mse"], color=colour, edgecolor="k" if p["front"] else None)
-            label = ", ".join(_short(part) for part in p["variant"].split(", ")) if p["variant"] else ""
-            ax.annotate(label, (p["graph_ms"] + p["model_ms"], p["mse"]), fontsize=6)
         front = sorted((p for p in shown if p["front"]), key=lambda p: p["graph_ms"] + p["model_ms"])
         ax.plot(
             [p["graph_ms"] + p["model_ms"] for p in front], [p["mse"] for p in front], "k:", lw=1, label="Pareto front"
@@ -145,6 +146,7 @@ def plot_speed_error(per_env: dict[str, list[dict]], path: Path, caption: str) -
         times = [p["graph_ms"] + p["model_ms"] for p in shown]
         if times and max(times) > 10 * min(times):  # a log axis only where the times span a decade
             ax.set_xscale("log")
+            ax.xaxis.set_major_locator(matplotlib.ticker.LogLocator(subs=(1, 2, 5)))
             ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
             ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())  # 2x10^0 ... labels overlap
         ax.set_yscale("log")
@@ -152,4 +154,29 @@ def plot_speed_error(per_env: dict[str, list[dict]], path: Path, caption: str) -
         ax.set_ylabel("valid rollout MSE (m$^2$)")
         ax.set_title(env)
         ax.legend(fontsize=6)
+    fig.tight_layout(rect=_LAYOUT)  # the labels below are placed in the final layout's pixels
+    for ax, points in zip(axes[0], per_env.values()):
+        shown = sorted(
+            (p for p in points if math.isfinite(p["mse"]) and p["variant"]),
+            key=lambda p: (not p["front"], p["graph_ms"] + p["model_ms"]),
+        )
+        label_apart(ax, [(p["graph_ms"] + p["model_ms"], p["mse"], _variant_label(p["variant"])) for p in shown])
     _finish(fig, path, caption)
+
+
+def _variant_label(variant: str) -> str:
+    return ", ".join(_short(part) for part in variant.split(", "))
+
+
+def label_apart(ax, labels: list[tuple[float, float, str]]) -> None:
+    """Label points in the given order, leaving out a label that would overlap one already drawn
+    (crowded variants would be unreadable; the report's table names every point)."""
+    renderer = ax.figure.canvas.get_renderer()
+    placed = []
+    for x, y, text in labels:
+        note = ax.annotate(text, (x, y), xytext=(3, 2), textcoords="offset points", fontsize=6)
+        box = note.get_window_extent(renderer)
+        if any(box.overlaps(other) for other in placed):
+            note.remove()
+        else:
+            placed.append(box)
