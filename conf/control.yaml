@@ -17,10 +17,11 @@ control:
   samples: 20                # random shooting's candidates
   lr: 0.003                  # trajectory optimisation: RMSprop's learning rate
   batch: 20                  # candidates per model call (one batch: 1.0-1.9x one at a time at 1 thread, docs/control.md)
-  id_iterations: 10          # rs_to_id: Adam steps on the parameters after each executed part (a model rollout each)
+  id_iterations: 10          # rs_to_id: Adam steps on the parameters after each executed part (one batch of its steps each)
   id_lr: 0.05
   figures: true              # a picture per episode: target and each method's result
 
 hydra:
   run:
-    dir: ${paths.outputs_dir}/control/${env.name}/${now:%Y-%m-%d_%H-%M-%S}
+    # the first episode in the name: the parts of a split run, started together, write apart
+    dir: ${paths.outputs_dir}/control/${env.name}/${now:%Y-%m-%d_%H-%M-%S}_from${control.first_episode}

@@ -14,8 +14,10 @@ from dpi.control.plan_rollout import rollout_plans
 from dpi.control.scenes import GripControl, ShakeControl
 from dpi.errors import UserError
 from dpi.graph.builder import GraphBuilder
+from dpi.io.rollouts import Rollout
 from dpi.sim.mesh import fill_mesh
 from dpi.sim.scenes import SCENES
+from dpi.state import read_states
 from tests.helpers import env_of, tiny_model
 from tests.test_experiments import TINY_SWEEP, cli
 
@@ -52,6 +54,15 @@ def test_the_box_follows_its_velocity_plan_and_stays_in_the_samplers_range():
     moved = np.array([p[0, 0] for p in episode.shape_positions[-6:]]) - episode.setup.offsets[0, 0]
     np.testing.assert_allclose(np.diff(moved) / env.dt, clipped.numpy(), rtol=1e-3, atol=1e-3)
     assert moved[0] == pytest.approx(x0)
+
+
+# rollout-file fields and the Episode lists that record them
+FIELDS = {
+    "positions": "positions",
+    "rest_positions": "rest",
+    "shape_positions": "shape_positions",
+    "shape_quats": "shape_quats",
+}
 
 
 def short_planner(model, env_name: str, settings: PlanSettings) -> Planner:
@@ -97,6 +108,29 @@ def test_model_rollouts_over_plans_have_the_gradients_of_finite_differences(simu
     if env_name == "ricegrip":  # the physical parameters too (system identification differentiates them)
         analytic, numeric = directional_check(lambda q: end(plan, q), params, eps=1e-4)
         assert analytic != 0 and analytic == pytest.approx(numeric, rel=2e-2)
+
+
+def test_identification_reads_the_simulated_steps_as_training_reads_a_rollout(simulated_data):
+    model = tiny_model("ricegrip", simulated_data).eval()
+    planner = short_planner(model, "ricegrip", PlanSettings(id_iterations=3, id_lr=0.2))
+    planner.control = control = GripControl(env_config("ricegrip", frames=8), grips=1)
+    episode = control.start(np.random.default_rng(1))
+    control.execute_steps(episode, control.sample(episode, np.random.default_rng(2), 1)[0], control.steps_left(episode))
+    stacked = {name: np.stack(getattr(episode, field)) for name, field in FIELDS.items()}
+    rollout = Rollout(
+        material=episode.material, instance=np.zeros(len(episode.x), np.int64), clusters=episode.clusters, **stacked
+    )
+    h, dt = model.scene.history, model.scene.dt
+    steps = range(h, len(episode.positions) - 1)  # training's states: from frame H
+    assert len(steps) == 4
+    for t in steps:
+        for mine, theirs in zip(read_states(episode, t, h, dt, True), read_states(rollout, t, h, dt, True)):
+            for name in ("positions", "velocities", "rest_positions", "rest_velocities", "shape_velocities"):
+                torch.testing.assert_close(getattr(mine, name), getattr(theirs, name), rtol=0, atol=0)
+    planner.model_steps = 0
+    estimate = planner.estimate(episode, planner.structure(episode), torch.full((1, 3), 0.5), since=0)
+    assert estimate.shape == (1, 3) and bool(((estimate >= 0) & (estimate <= 1)).all())
+    assert planner.model_steps == 3 * len(steps)  # one batch of the executed steps per Adam step
 
 
 @pytest.mark.parametrize("env_name", ["fluidshake", "ricegrip"])

@@ -7,7 +7,7 @@
   the rest of the plan from there (warm-started), to the end.
 - `rs_to_id`: `rs_to_mpc` with the physical parameters unknown: they start in the middle of their
   range and are re-estimated after each executed part, by gradient descent on the model's one-step
-  prediction error against what the simulator did.
+  prediction error over the steps the simulator executed (from the simulator's states, as in training).
 
 The score is the Chamfer distance between what the simulator made of the plan and the target.
 """
@@ -19,12 +19,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import torch
+from torch_geometric.data import Batch
 
 from dpi.control.episode import Episode
 from dpi.control.plan_rollout import rollout_plans
 from dpi.errors import ConfigError
 from dpi.graph.builder import GraphBuilder
 from dpi.metrics import chamfer_distance
+from dpi.rollout import predict_positions
+from dpi.state import read_states
 
 METHODS = ("random", "rs", "rs_to", "rs_to_mpc", "rs_to_id")
 
@@ -149,22 +152,28 @@ class Planner:
         return best, best_loss
 
     def estimate(self, episode: Episode, structure, params: torch.Tensor, since: int) -> torch.Tensor:
-        """Physical parameters (scaled to [0, 1]) under which the model, rolled out over what the
-        simulator executed since recorded frame `since`, ends where the simulator did: Adam from the
-        current estimate; the estimate with the smallest error seen is kept. Shapes: (1, P) -> (1, P)."""
-        last = len(episode.positions) - 1
-        window, rest_window = episode.window(self.history, at=since)
-        shapes, quats = episode.shape_window(self.history, at=since, until=last)
-        truth = torch.from_numpy(episode.x).float()
+        """Physical parameters (scaled to [0, 1]) under which the model best predicts each step the
+        simulator executed since recorded frame `since`, from the simulator's state at that step (the
+        training loss, over actual and rest positions): Adam from the current estimate, all steps in
+        one batch; the estimate with the smallest error seen is kept. A rollout's error over the
+        whole grip pointed further from the truth (docs/control.md). Shapes: (1, P) -> (1, P)."""
+        scene = self.model.scene
+        steps = range(max(since, self.history), len(episode.positions) - 1)  # training's states: from frame H
+        pairs = [read_states(episode, t, self.history, scene.dt, scene.has_plastic) for t in steps]
+        following = torch.stack([after.positions for _, after in pairs]).float()
+        following_rest = (
+            torch.stack([after.rest_positions for _, after in pairs]).float() if scene.has_plastic else None
+        )
         estimate = params.clone().requires_grad_(True)
         optimiser = torch.optim.Adam([estimate], lr=self.settings.id_lr)
         best, best_loss = params.clone(), float("inf")
         for _ in range(self.settings.id_iterations):
-            final = rollout_plans(
-                self.model, self.builder, structure, window, rest_window, shapes[None], quats[None], estimate
-            )
-            self.model_steps += last - since
-            loss = ((final[0] - truth) ** 2).sum(-1).mean()
+            graph = Batch.from_data_list([self.builder.graph(structure, now, params=estimate) for now, _ in pairs])
+            actual, rest = predict_positions(self.model, graph, like=following)
+            self.model_steps += len(pairs)
+            loss = ((actual.view_as(following) - following) ** 2).sum(-1).mean()
+            if following_rest is not None:
+                loss = loss + ((rest.view_as(following_rest) - following_rest) ** 2).sum(-1).mean()
             if loss.item() < best_loss:
                 best, best_loss = estimate.detach().clone(), loss.item()
             optimiser.zero_grad()
