@@ -30,17 +30,14 @@ from pathlib import Path
 import numpy as np
 import torch
 from omegaconf import OmegaConf
-from torch_geometric.data import Batch
 from tqdm import tqdm
 
-from dpi.control.methods import Planner, PlanSettings
+from dpi.control.methods import ExecutedSteps, Planner, PlanSettings
 from dpi.control.plan_rollout import rollout_plans
 from dpi.control.scenes import GripControl
 from dpi.graph.builder import GraphBuilder
 from dpi.provenance import provenance, replace_section
-from dpi.rollout import predict_positions
 from dpi.sim.scenes import ricegrip
-from dpi.state import read_states
 from tasks.checkpoints import load_task
 
 NO_EFFECT = 1e-4  # m: a parameter that moves the simulator's end less than this has no effect on it
@@ -58,7 +55,7 @@ class Errors:
 
 def episode_errors(k: int, env, planner: Planner, control: GripControl, points: np.ndarray) -> list[Errors]:
     model, builder = planner.model, planner.builder
-    history, dt = model.scene.history, model.scene.dt
+    history = model.scene.history
     rng = np.random.default_rng(100 + k)
     start = control.start(rng)
     plan = control.sample(start, rng, 1)[0]
@@ -68,9 +65,7 @@ def episode_errors(k: int, env, planner: Planner, control: GripControl, points: 
     end = torch.from_numpy(run.x).float()
     window, rest_window = run.window(history, at=0)
     shapes, quats = run.shape_window(history, at=0, until=len(run.positions) - 1)
-    pairs = [read_states(run, t, history, dt, True) for t in range(history, len(run.positions) - 1)]
-    following = torch.stack([after.positions for _, after in pairs]).float()
-    following_rest = torch.stack([after.rest_positions for _, after in pairs]).float()
+    executed = ExecutedSteps.of(run, model.scene, since=0)
     out = []
     for i, name in enumerate(ricegrip.PLASTIC_PARAMS):
         low, high = (float(v) for v in env.randomization[name])
@@ -86,13 +81,8 @@ def episode_errors(k: int, env, planner: Planner, control: GripControl, points: 
             params[0, i] = float(point)
             with torch.no_grad():
                 final = rollout_plans(model, builder, structure, window, rest_window, shapes[None], quats[None], params)
-                graph = Batch.from_data_list([builder.graph(structure, now, params=params) for now, _ in pairs])
-                actual, rest = predict_positions(model, graph, like=end)
+                one_step.append(float(executed.error(model, builder, structure, params)))
             rollout.append(float(((final[0] - end) ** 2).sum(-1).mean()))
-            one_step.append(
-                float(((actual.view_as(following) - following) ** 2).sum(-1).mean())
-                + float(((rest.view_as(following_rest) - following_rest) ** 2).sum(-1).mean())
-            )
         out.append(Errors(float(truth[0, i]), *(np.asarray(e) for e in (simulator, rollout, one_step))))
     return out
 

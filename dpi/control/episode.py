@@ -68,16 +68,14 @@ class Episode:
     def frames(self, name: str, start: int, stop: int) -> np.ndarray:
         """Recorded frames start..stop-1 of a field named as in a rollout file: with `has`, the
         `dpi.state.Frames` of the simulation so far, so training's states read from it."""
-        recorded = {
-            "positions": self.positions,
-            "rest_positions": self.rest,
-            "shape_positions": self.shape_positions,
-            "shape_quats": self.shape_quats,
-        }[name]
-        return np.stack(recorded[start:stop])
+        return np.stack(self._recorded()[name][start:stop])
 
     def has(self, name: str) -> bool:
-        return name in ("positions", "shape_positions", "shape_quats") or (name == "rest_positions" and self.plastic)
+        return name in self._recorded()
+
+    def _recorded(self) -> dict[str, list[np.ndarray]]:
+        fields = {"positions": self.positions, "shape_positions": self.shape_positions, "shape_quats": self.shape_quats}
+        return fields | ({"rest_positions": self.rest} if self.plastic else {})
 
     def window(self, history: int, at: int | None = None) -> tuple[torch.Tensor, torch.Tensor | None]:
         """The particles' frames at-H-1 .. at (recorded frames, the last by default; the first frame

@@ -64,6 +64,34 @@ class Outcome:
     predicted: float | None = None  # the Chamfer distance the model predicted (at the last plan); random: none
 
 
+@dataclass
+class ExecutedSteps:
+    """Steps the simulator executed, as training reads them: each step's state from the simulator's
+    frames and the positions (and rest positions) that followed. Shapes: T states; (T, N, 3) twice."""
+
+    states: list
+    following: torch.Tensor
+    following_rest: torch.Tensor | None
+
+    @classmethod
+    def of(cls, episode: Episode, scene, since: int) -> ExecutedSteps:
+        """The steps from recorded frame `since` (at the earliest frame H, where training's states begin)."""
+        steps = range(max(since, scene.history), len(episode.positions) - 1)
+        pairs = [read_states(episode, t, scene.history, scene.dt, scene.has_plastic) for t in steps]
+        rest = torch.stack([after.rest_positions for _, after in pairs]).float() if scene.has_plastic else None
+        return cls([now for now, _ in pairs], torch.stack([after.positions for _, after in pairs]).float(), rest)
+
+    def error(self, model: torch.nn.Module, builder: GraphBuilder, structure, params: torch.Tensor) -> torch.Tensor:
+        """The model's one-step MSE over the steps under `params` (1, P), all steps in one batch (the
+        training loss, actual plus rest positions); differentiable in `params`."""
+        graph = Batch.from_data_list([builder.graph(structure, state, params=params) for state in self.states])
+        actual, rest = predict_positions(model, graph, like=self.following)
+        loss = ((actual.view_as(self.following) - self.following) ** 2).sum(-1).mean()
+        if self.following_rest is not None:
+            loss = loss + ((rest.view_as(self.following_rest) - self.following_rest) ** 2).sum(-1).mean()
+        return loss
+
+
 class Planner:
     """Plans for one scene's control (`dpi.control.scenes`) with a learned model."""
 
@@ -152,28 +180,17 @@ class Planner:
         return best, best_loss
 
     def estimate(self, episode: Episode, structure, params: torch.Tensor, since: int) -> torch.Tensor:
-        """Physical parameters (scaled to [0, 1]) under which the model best predicts each step the
-        simulator executed since recorded frame `since`, from the simulator's state at that step (the
-        training loss, over actual and rest positions): Adam from the current estimate, all steps in
-        one batch; the estimate with the smallest error seen is kept. A rollout's error over the
-        whole grip pointed further from the truth (docs/control.md). Shapes: (1, P) -> (1, P)."""
-        scene = self.model.scene
-        steps = range(max(since, self.history), len(episode.positions) - 1)  # training's states: from frame H
-        pairs = [read_states(episode, t, self.history, scene.dt, scene.has_plastic) for t in steps]
-        following = torch.stack([after.positions for _, after in pairs]).float()
-        following_rest = (
-            torch.stack([after.rest_positions for _, after in pairs]).float() if scene.has_plastic else None
-        )
+        """Physical parameters (scaled to [0, 1]) under which the model best predicts the steps the
+        simulator executed since recorded frame `since` (ExecutedSteps): Adam from the current
+        estimate; the estimate with the smallest error seen is kept. A rollout's error over the whole
+        grip pointed further from the truth (docs/control.md). Shapes: (1, P) -> (1, P)."""
+        executed = ExecutedSteps.of(episode, self.model.scene, since)
         estimate = params.clone().requires_grad_(True)
         optimiser = torch.optim.Adam([estimate], lr=self.settings.id_lr)
         best, best_loss = params.clone(), float("inf")
         for _ in range(self.settings.id_iterations):
-            graph = Batch.from_data_list([self.builder.graph(structure, now, params=estimate) for now, _ in pairs])
-            actual, rest = predict_positions(self.model, graph, like=following)
-            self.model_steps += len(pairs)
-            loss = ((actual.view_as(following) - following) ** 2).sum(-1).mean()
-            if following_rest is not None:
-                loss = loss + ((rest.view_as(following_rest) - following_rest) ** 2).sum(-1).mean()
+            loss = executed.error(self.model, self.builder, structure, estimate)
+            self.model_steps += len(executed.states)
             if loss.item() < best_loss:
                 best, best_loss = estimate.detach().clone(), loss.item()
             optimiser.zero_grad()
