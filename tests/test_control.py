@@ -56,6 +56,20 @@ def test_the_box_follows_its_velocity_plan_and_stays_in_the_samplers_range():
     assert moved[0] == pytest.approx(x0)
 
 
+def test_clipped_grips_are_grips_the_sampler_draws():
+    env = env_config("ricegrip")
+    control = GripControl(env, grips=3)
+    sampled = control.sample(control.start(np.random.default_rng(0)), np.random.default_rng(1), 50)
+    torch.testing.assert_close(control.clip(sampled), sampled)  # the sampler's grips stay as they are
+    moved = sampled + torch.tensor([0.3, -0.4, 0.5, 0.4])  # out of reach, the yaw off the line, the gap too wide
+    clipped = control.clip(moved)
+    x, z, yaw, gap = clipped.unbind(-1)
+    assert torch.all(torch.sqrt(x * x + z * z) <= control.reach + 1e-6)
+    torch.testing.assert_close(yaw, torch.atan2(x, z))
+    assert torch.all(gap == control.gap[1])
+    torch.testing.assert_close(control.clip(clipped), clipped)
+
+
 # rollout-file fields and the Episode lists that record them
 FIELDS = {
     "positions": "positions",

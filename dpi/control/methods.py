@@ -159,24 +159,26 @@ class Planner:
         return plans[best], float(losses[best])
 
     def optimise(self, episode, structure, plan, params, target) -> tuple[torch.Tensor, float]:
-        """RMSprop on one plan through the model; the best plan seen (by the model) is kept, with the
+        """RMSprop on one plan through the model, in units of the control's `step_scale`, clipped to
+        the sampler's plans after each step; the best plan seen (by the model) is kept, with the
         distance to the target the model predicts for it."""
-        plan = plan.clone().requires_grad_(True)
-        optimiser = torch.optim.RMSprop([plan], lr=self.settings.lr)
+        scale = torch.as_tensor(self.control.step_scale, dtype=plan.dtype)
+        scaled = (plan / scale).requires_grad_(True)
+        optimiser = torch.optim.RMSprop([scaled], lr=self.settings.lr)
         best, best_loss = plan.detach().clone(), float("inf")
-        for _ in range(self.settings.iterations):
-            loss = self.losses(episode, structure, plan[None], params, target)[0]
+        for step in range(self.settings.iterations + 1):
+            current = scaled * scale
+            with torch.set_grad_enabled(step < self.settings.iterations):  # the last plan is only scored
+                loss = self.losses(episode, structure, current[None], params, target)[0]
             if loss.item() < best_loss:
-                best, best_loss = plan.detach().clone(), loss.item()
+                best, best_loss = current.detach().clone(), loss.item()
+            if step == self.settings.iterations:
+                break
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
             with torch.no_grad():
-                plan.copy_(self.control.clip(plan))
-        with torch.no_grad():
-            loss = float(self.losses(episode, structure, plan[None], params, target)[0])
-        if loss < best_loss:
-            best, best_loss = plan.detach().clone(), loss
+                scaled.copy_(self.control.clip(scaled * scale) / scale)
         return best, best_loss
 
     def estimate(self, episode: Episode, structure, params: torch.Tensor, since: int) -> torch.Tensor:

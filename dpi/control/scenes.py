@@ -9,6 +9,11 @@ the episode's simulator.
 FluidShake: one x velocity of the box per step, clipped to the range the sampler gives.
 RiceGrip: per grip (x, z, yaw, gap) (dpi.sim.scenes.ricegrip.GRIP_FIELDS), `env.frames` frames each;
 the fingers jump to a new grip's start pose between grips, as in the generated rollouts.
+
+`clip` maps a plan to the nearest one the sampler could have drawn: the model learned from those
+only, and trajectory optimisation off them found plans the model misjudged (docs/control.md).
+`step_scale` sets how far trajectory optimisation moves each field per step (RMSprop moves every
+number by about its learning rate, whatever the gradient's size).
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ class ShakeControl:
 
     name = "fluidshake"
     physical_params: tuple[str, ...] = ()
+    step_scale = 1.0  # one field: the learning rate is in m/s
 
     def __init__(self, env: DictConfig, window: int, start_frame: int, backend: str = "numba"):
         if window < 1 or start_frame < 1:
@@ -143,6 +149,10 @@ class GripControl:
         r = env.randomization
         self.reach = float(r.grip_offset[1])
         self.gap = (float(r.grip_gap[0]), float(r.grip_gap[1]))
+        # x, z: the learning rate is in metres over the grip disk's diameter; the gap's step is the
+        # same share of its own range (a third as wide: the fingers touch or miss within it); the yaw
+        # follows x, z (clip)
+        self.step_scale = torch.tensor([1.0, 1.0, 1.0, (self.gap[1] - self.gap[0]) / (2 * self.reach)])
 
     def start(self, rng: np.random.Generator) -> Episode:
         """A fresh cuboid (or the mesh's object) with random physical parameters, at rest."""
@@ -180,10 +190,13 @@ class GripControl:
         return torch.from_numpy(np.asarray(plans))
 
     def clip(self, plans: torch.Tensor) -> torch.Tensor:
-        x, z, yaw, gap = plans.unbind(-1)
+        """The sampler's grips: the point within reach, the gap in range, the fingers closing across
+        the line from the origin to the point (yaw = atan2(x, z), as ricegrip.sample_grip)."""
+        x, z, _, gap = plans.unbind(-1)
         norm = torch.sqrt(x * x + z * z).clamp(min=1e-9)
         shrink = (self.reach / norm).clamp(max=1.0)
-        return torch.stack([x * shrink, z * shrink, yaw, gap.clamp(*self.gap)], -1)
+        x, z = x * shrink, z * shrink
+        return torch.stack([x, z, torch.atan2(x, z), gap.clamp(*self.gap)], -1)
 
     def shape_path(self, episode: Episode, plans: torch.Tensor, history: int) -> tuple[torch.Tensor, torch.Tensor]:
         """The fingers' poses at frames t-H .. t + T under each plan; differentiable in the plans.
