@@ -65,7 +65,7 @@ def episode_errors(k: int, env, planner: Planner, control: GripControl, points: 
     end = torch.from_numpy(run.x).float()
     window, rest_window = run.window(history, at=0)
     shapes, quats = run.shape_window(history, at=0, until=len(run.positions) - 1)
-    executed = ExecutedSteps.of(run, model.scene, since=0)
+    executed = ExecutedSteps.of(run, builder, structure, since=0)
     out = []
     for i, name in enumerate(ricegrip.PLASTIC_PARAMS):
         low, high = (float(v) for v in env.randomization[name])
@@ -81,7 +81,7 @@ def episode_errors(k: int, env, planner: Planner, control: GripControl, points: 
             params[0, i] = float(point)
             with torch.no_grad():
                 final = rollout_plans(model, builder, structure, window, rest_window, shapes[None], quats[None], params)
-                one_step.append(float(executed.error(model, builder, structure, params)))
+                one_step.append(float(executed.error(model, params)))
             rollout.append(float(((final[0] - end) ** 2).sum(-1).mean()))
         out.append(Errors(float(truth[0, i]), *(np.asarray(e) for e in (simulator, rollout, one_step))))
     return out

@@ -66,26 +66,34 @@ class Outcome:
 
 @dataclass
 class ExecutedSteps:
-    """Steps the simulator executed, as training reads them: each step's state from the simulator's
-    frames and the positions (and rest positions) that followed. Shapes: T states; (T, N, 3) twice."""
+    """Steps the simulator executed, as training reads them: each step's graph, built from the
+    simulator's frames, and the positions (and rest positions) that followed. Which relations exist
+    does not depend on the physical parameters, so the graphs are built once, in one batch, and only
+    the parameters change between calls of `error`. Shapes: T graphs; (T, N, 3) twice."""
 
-    states: list
+    graph: Batch
     following: torch.Tensor
     following_rest: torch.Tensor | None
 
     @classmethod
-    def of(cls, episode: Episode, scene, since: int) -> ExecutedSteps:
+    def of(cls, episode: Episode, builder: GraphBuilder, structure, since: int) -> ExecutedSteps:
         """The steps from recorded frame `since` (at the earliest frame H, where training's states begin)."""
+        scene = builder.scene
         steps = range(max(since, scene.history), len(episode.positions) - 1)
         pairs = [read_states(episode, t, scene.history, scene.dt, scene.has_plastic) for t in steps]
+        graph = Batch.from_data_list([builder.graph(structure, now) for now, _ in pairs])
         rest = torch.stack([after.rest_positions for _, after in pairs]).float() if scene.has_plastic else None
-        return cls([now for now, _ in pairs], torch.stack([after.positions for _, after in pairs]).float(), rest)
+        return cls(graph, torch.stack([after.positions for _, after in pairs]).float(), rest)
 
-    def error(self, model: torch.nn.Module, builder: GraphBuilder, structure, params: torch.Tensor) -> torch.Tensor:
+    @property
+    def steps(self) -> int:
+        return self.graph.num_graphs
+
+    def error(self, model: torch.nn.Module, params: torch.Tensor) -> torch.Tensor:
         """The model's one-step MSE over the steps under `params` (1, P), all steps in one batch (the
         training loss, actual plus rest positions); differentiable in `params`."""
-        graph = Batch.from_data_list([builder.graph(structure, state, params=params) for state in self.states])
-        actual, rest = predict_positions(model, graph, like=self.following)
+        self.graph.params = params.expand(self.steps, -1)  # one row per graph, as a collated batch holds them
+        actual, rest = predict_positions(model, self.graph, like=self.following)
         loss = ((actual.view_as(self.following) - self.following) ** 2).sum(-1).mean()
         if self.following_rest is not None:
             loss = loss + ((rest.view_as(self.following_rest) - self.following_rest) ** 2).sum(-1).mean()
@@ -186,13 +194,13 @@ class Planner:
         simulator executed since recorded frame `since` (ExecutedSteps): Adam from the current
         estimate; the estimate with the smallest error seen is kept. A rollout's error over the whole
         grip pointed further from the truth (docs/control.md). Shapes: (1, P) -> (1, P)."""
-        executed = ExecutedSteps.of(episode, self.model.scene, since)
+        executed = ExecutedSteps.of(episode, self.builder, structure, since)
         estimate = params.clone().requires_grad_(True)
         optimiser = torch.optim.Adam([estimate], lr=self.settings.id_lr)
         best, best_loss = params.clone(), float("inf")
         for _ in range(self.settings.id_iterations):
-            loss = executed.error(self.model, self.builder, structure, estimate)
-            self.model_steps += len(executed.states)
+            loss = executed.error(self.model, estimate)
+            self.model_steps += executed.steps
             if loss.item() < best_loss:
                 best, best_loss = estimate.detach().clone(), loss.item()
             optimiser.zero_grad()
