@@ -1,14 +1,16 @@
-"""Training throughput of the CPU recipes: steps and samples per second per batch size, and where a
-step's time goes (loading: graph building in the datamodule; pushforward: the model's own no-gradient
-steps; forward and loss; backward; optimiser).
+"""Training throughput of the CPU recipes: steps and samples per second per batch size and loader
+workers, and where a step's time goes (loading: waiting for the train loader's batch, which builds
+the graphs and takes the pushforward steps, in its workers where there are any; forward and loss;
+backward; optimiser).
 
     python benchmarks/train_speed.py --data <data dir with the envs' rollout files>
-        [--envs ricegrip boxbath] [--batches 1 4 8 16] [--steps 30] [--threads 1] [--out docs/results.md]
+        [--envs ricegrip boxbath] [--batches 1 4 8 16] [--workers 0 1] [--steps 30] [--threads 1]
+        [--out docs/results.md]
 
 Each env's typed recipe (`python -m dpi.train env=<env>`: its model, noise, pushforward) on its
-rollout files, the datamodule's own loader (its `num_workers`), `--steps` optimiser steps after two
-of warm-up, timed phase by phase in one process. With `--out` the table replaces the `train_speed`
-section of that Markdown file.
+rollout files, the datamodule's own train loader as training uses it (weights published after each
+step, datamodules/pushforward.py), `--steps` optimiser steps after two of warm-up, timed phase by
+phase. With `--out` the table replaces the `train_speed` section of that Markdown file.
 """
 
 from __future__ import annotations
@@ -26,15 +28,16 @@ from dpi.io.rollouts import RolloutSet, split_paths
 from dpi.io.stats import load_or_compute_stats
 from dpi.provenance import provenance, replace_section, shown_command
 from dpi.scene import Scene
-from tasks.dynamics import add_input_noise, pushed_forward
+from tasks.dynamics import add_input_noise
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
-PHASES = ("loading", "pushforward", "forward", "backward", "optimiser")
+PHASES = ("loading", "forward", "backward", "optimiser")
 
 
-def measure(env: str, data: str, batch: int, steps: int) -> dict:
+def measure(env: str, data: str, batch: int, workers: int, steps: int) -> dict:
+    overrides = [f"env={env}", f"paths.data_dir={data}", f"datamodule.batch_size={batch}"]
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        cfg = compose("train", overrides=[f"env={env}", f"paths.data_dir={data}", f"datamodule.batch_size={batch}"])
+        cfg = compose("train", overrides=[*overrides, f"datamodule.num_workers={workers}"])
     env_cfg, model_cfg = OmegaConf.to_container(cfg.env, resolve=True), OmegaConf.to_container(cfg.model, resolve=True)
     scene = Scene.for_model(env_cfg, model_cfg)
     torch.manual_seed(0)
@@ -43,7 +46,10 @@ def measure(env: str, data: str, batch: int, steps: int) -> dict:
     datamodule = instantiate(cfg.datamodule, _partial_=True)(scene=scene, graph_settings=task.model.graph_settings)
     datamodule.setup("fit")
     optimiser = torch.optim.Adam(task.parameters(), lr=float(cfg.task.lr))
-    hparams, dataset = task.hparams, datamodule.datasets["train"]
+    hparams = task.hparams
+    pushforward = datamodule.push_forward(task.model, hparams.pushforward) if hparams.pushforward > 0 else None
+    if pushforward is not None:
+        pushforward.snapshots.publish(task.model, 0, 0)
     seconds = dict.fromkeys(PHASES, 0.0)
     loader = iter(datamodule.train_dataloader())
     for step in range(steps + 2):
@@ -51,25 +57,22 @@ def measure(env: str, data: str, batch: int, steps: int) -> dict:
             seconds = dict.fromkeys(PHASES, 0.0)
         started = time.perf_counter()
         graph = next(loader)
-        marks = [time.perf_counter()]
-        if hparams.pushforward > 0:
-            graph = pushed_forward(
-                task.model, graph, dataset, torch.randint(0, hparams.pushforward + 1, (batch,)).tolist()
-            )
         if hparams.velocity_noise > 0:
             graph = add_input_noise(graph, hparams.velocity_noise, scene.dt)
-        marks.append(time.perf_counter())
+        marks = [time.perf_counter()]
         loss = task.loss(graph)
         marks.append(time.perf_counter())
         optimiser.zero_grad()
         loss.backward()
         marks.append(time.perf_counter())
         optimiser.step()
+        if pushforward is not None:  # as DynamicsTask.on_train_batch_end
+            pushforward.snapshots.publish(task.model, graph.epoch, graph.position + 1)
         marks.append(time.perf_counter())
         for phase, begin, end in zip(PHASES, [started, *marks], marks):
             seconds[phase] += end - begin
     total = sum(seconds.values())
-    return {
+    result = {
         "env": env,
         "batch": batch,
         "workers": int(cfg.datamodule.num_workers),
@@ -77,6 +80,9 @@ def measure(env: str, data: str, batch: int, steps: int) -> dict:
         "samples_per_s": steps * batch / total,
         **{phase: 100 * s / total for phase, s in seconds.items()},
     }
+    if pushforward is not None:
+        pushforward.snapshots.stop()
+    return result
 
 
 def main() -> None:
@@ -84,6 +90,7 @@ def main() -> None:
     parser.add_argument("--data", required=True)
     parser.add_argument("--envs", nargs="+", default=["ricegrip", "boxbath"])
     parser.add_argument("--batches", type=int, nargs="+", default=[1, 4, 8, 16])
+    parser.add_argument("--workers", type=int, nargs="+", default=[0, 1], help="the train loader's num_workers")
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--out", type=Path, help="a Markdown file whose train_speed section to rewrite")
@@ -95,8 +102,8 @@ def main() -> None:
     ]
     print("\n".join(lines), flush=True)
     for env in args.envs:
-        for batch in args.batches:
-            r = measure(env, args.data, batch, args.steps)
+        for batch, workers in [(b, w) for b in args.batches for w in args.workers]:
+            r = measure(env, args.data, batch, workers, args.steps)
             shares = " | ".join(f"{r[p]:.0f}" for p in PHASES)
             lines.append(
                 f"| {env} | {batch} | {r['workers']} | {r['steps_per_s']:.2f} | {r['samples_per_s']:.1f} | {shares} |"

@@ -10,6 +10,7 @@ import torch
 from torch.utils.data import Dataset, Sampler
 from torch_geometric.loader import DataLoader
 
+from datamodules.pushforward import Pushforward
 from dpi.errors import RolloutFileError
 from dpi.graph.builder import GraphBuilder, RolloutStructure
 from dpi.graph.data import ParticleGraph
@@ -76,10 +77,11 @@ class EpochShuffle(Sampler[int]):
     at an epoch's end sees the batches the uninterrupted run saw. Lightning calls `set_epoch`.
 
     The orders are those of a DataLoader shuffling with a generator seeded with `seed`: per epoch it
-    draws its workers' base seed (once in all with persistent workers) and two permutations."""
+    draws its workers' base seed (once in all with persistent workers) and two permutations. `tagged`
+    yields (epoch, place in the epoch's order, item) instead of items."""
 
-    def __init__(self, size: int, seed: int, persistent_workers: bool):
-        self.size, self.seed, self.persistent_workers = size, seed, persistent_workers
+    def __init__(self, size: int, seed: int, persistent_workers: bool, tagged: bool = False):
+        self.size, self.seed, self.persistent_workers, self.tagged = size, seed, persistent_workers, tagged
         self.epoch = 0
 
     def set_epoch(self, epoch: int) -> None:
@@ -95,7 +97,24 @@ class EpochShuffle(Sampler[int]):
                 torch.empty((), dtype=torch.int64).random_(generator=generator)
             order = torch.randperm(self.size, generator=generator)
             torch.randperm(self.size, generator=generator)  # RandomSampler's draw for a remainder (of none)
+        if self.tagged:
+            return iter([(self.epoch, place, item) for place, item in enumerate(order.tolist())])
         return iter(order.tolist())
+
+
+class SampleKeys(Dataset):
+    """A RolloutSamples' (rollout, t) pairs by tagged items of EpochShuffle, for a collate function that
+    builds the graphs (Pushforward). Shapes: (epoch, place, item) -> (epoch, batch position, rollout, t)."""
+
+    def __init__(self, samples: RolloutSamples, batch_size: int):
+        self.samples, self.batch_size = samples, batch_size
+
+    def __len__(self) -> int:
+        return len(self.samples)
+
+    def __getitem__(self, key: tuple[int, int, int]) -> tuple[int, int, int, int]:
+        epoch, place, item = key
+        return (epoch, place // self.batch_size, *self.samples.index[item])
 
 
 class RolloutDataModule(pl.LightningDataModule):
@@ -126,6 +145,7 @@ class RolloutDataModule(pl.LightningDataModule):
         self.rollouts: dict[str, RolloutSet] = {}
         self.datasets: dict[str, RolloutSamples] = {}
         self.stats: dict[str, dict] | None = None
+        self.pushforward: Pushforward | None = None
 
     def setup(self, stage: str | None = None) -> None:
         if self.datasets:
@@ -162,8 +182,26 @@ class RolloutDataModule(pl.LightningDataModule):
             generator=torch.Generator().manual_seed(self.seed),
         )
 
+    def push_forward(self, model: torch.nn.Module, max_steps: int) -> Pushforward:
+        """Train batches from now on are pushed forward by up to `max_steps` steps of (a copy of) the CPU
+        model `model`, in the loader (its workers where `num_workers` > 0); training publishes its
+        weights to the returned Pushforward's snapshots (datamodules/pushforward.py)."""
+        self.pushforward = Pushforward(model, self.datasets["train"], max_steps, self.seed, self.num_workers > 0)
+        return self.pushforward
+
     def train_dataloader(self) -> DataLoader:
-        return self._loader("train", shuffle=True)
+        if self.pushforward is None:
+            return self._loader("train", shuffle=True)
+        dataset = self.datasets["train"]
+        return torch.utils.data.DataLoader(  # the same orders whatever the workers
+            SampleKeys(dataset, self.batch_size),
+            batch_size=self.batch_size,
+            sampler=EpochShuffle(len(dataset), self.seed, persistent_workers=False, tagged=True),
+            num_workers=self.num_workers,
+            persistent_workers=self.num_workers > 0,
+            generator=torch.Generator().manual_seed(self.seed),
+            collate_fn=self.pushforward,
+        )
 
     def val_dataloader(self) -> DataLoader:
         return self._loader("valid", shuffle=False)

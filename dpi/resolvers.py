@@ -7,9 +7,10 @@ import os
 from omegaconf import OmegaConf
 
 
-def parallel_jobs(threads: int) -> int:
-    """How many jobs of `threads` torch threads each this process's cores hold (at least one)."""
-    return max(1, len(os.sched_getaffinity(0)) // max(1, int(threads)))
+def parallel_jobs(threads: int, workers: int = 0) -> int:
+    """How many jobs of `threads` torch threads and `workers` loader processes each this process's cores
+    hold (at least one)."""
+    return max(1, len(os.sched_getaffinity(0)) // max(1, int(threads) + int(workers)))
 
 
 def run_tags() -> list[str]:

@@ -7,17 +7,15 @@ from typing import Any
 
 import lightning.pytorch as pl
 import torch
-from torch_geometric.data import Batch
 from torch_geometric.utils import scatter
 
+from datamodules.pushforward import Pushforward, pushed_forward
 from dpi.errors import ConfigError
 from dpi.evaluation import evaluate_split
 from dpi.graph.data import NodeType, ParticleGraph, RelationType
 from dpi.model.build import build_model
 from dpi.model.motion import velocity_targets
-from dpi.rollout import predict_positions
 from dpi.scene import Scene
-from dpi.state import advance, shape_state
 
 LR_SCHEDULES = ("plateau", "exponential")
 
@@ -41,41 +39,6 @@ def add_input_noise(graph: ParticleGraph, std: float, dt: float) -> ParticleGrap
     return graph
 
 
-@torch.no_grad()
-def pushed_forward(model: torch.nn.Module, batch: ParticleGraph, dataset, steps: int | list[int]) -> ParticleGraph:
-    """The batch's samples (rollout r, frame t; `dataset` a RolloutSamples) rebuilt from the model's own
-    prediction of frame t, made in `steps` steps (one number, or one per sample) from the true frame
-    t - steps (or from the first frame a sample can start from); targets stay the true frame t + 1."""
-    builder, dt, history = dataset.builder, model.scene.dt, dataset.history
-    samples = list(zip(batch.rollout.tolist(), batch.frame.tolist()))
-    steps = [steps] * len(samples) if isinstance(steps, int) else steps
-    starts = [max(t - k, history) for (_, t), k in zip(samples, steps)]
-    states = [dataset.states(r, start)[0] for (r, _), start in zip(samples, starts)]
-    for k in range(max(steps)):
-        moving = [i for i, ((_, t), start) in enumerate(zip(samples, starts)) if start + k < t]
-        if not moving:
-            break
-        graphs, counts = [], []
-        for i in moving:
-            structure, params = dataset.static(samples[i][0])
-            graphs.append(builder.graph(structure, states[i], params=params))
-            counts.append(structure.num_particles)
-        actual, rest = predict_positions(model, Batch.from_data_list(graphs), like=states[moving[0]].positions)
-        actual = actual.split(counts)
-        rest = rest.split(counts) if rest is not None else [None] * len(moving)
-        for j, i in enumerate(moving):
-            rollout, frame = samples[i][0], starts[i] + k + 1
-            shapes = shape_state(dataset.frames(rollout), frame, history, dt)
-            states[i] = advance(states[i], actual[j], rest[j], shapes, dt)
-    graphs = []
-    for (rollout, t), state in zip(samples, states):
-        structure, params = dataset.static(rollout)
-        graphs.append(
-            builder.graph(structure, state, dataset.states(rollout, t)[1], rollout=rollout, frame=t, params=params)
-        )
-    return Batch.from_data_list(graphs).to(batch.pos.device)
-
-
 class DynamicsTask(pl.LightningModule):
     """Trains `model` (a config with `_target_`) on normalised next velocities.
 
@@ -86,7 +49,9 @@ class DynamicsTask(pl.LightningModule):
     `pushforward`: the model first takes up to this many steps on its own (no gradient; per sample
     0..k, uniformly, so clean states stay in training) to reach the state at t it is trained on (the
     pushforward trick, Brandstetter et al. 2022): it learns to correct the errors it makes itself, as
-    a rollout needs.
+    a rollout needs. On one CPU process the train loader takes these steps (in its workers, beside
+    training) with the weights of one optimiser step before; elsewhere (GPU, DDP) the training step
+    takes them with the current weights (datamodules/pushforward.py).
     """
 
     def __init__(
@@ -110,6 +75,7 @@ class DynamicsTask(pl.LightningModule):
         self.save_hyperparameters(ignore=["scene"])
         self.scene = scene if scene is not None else Scene.for_model(env, model)
         self.model = build_model(model, self.scene, stats, velocity_noise)
+        self.loader_pushforward: Pushforward | None = None
 
     def forward(self, graph: ParticleGraph) -> torch.Tensor:
         return self.model(graph)
@@ -118,10 +84,43 @@ class DynamicsTask(pl.LightningModule):
         target = velocity_targets(graph, self.model.normalizer, self.scene.dt, self.scene.has_plastic)
         return torch.nn.functional.mse_loss(self.model(graph), target)
 
+    def setup(self, stage: str) -> None:
+        # before configure_optimizers, which may load the train loader (estimated_stepping_batches)
+        if stage != "fit":
+            return
+        datamodule = getattr(self.trainer, "datamodule", None)
+        one_cpu_process = self.trainer.strategy.root_device.type == "cpu" and self.trainer.world_size == 1
+        self.loader_pushforward = None
+        if self.hparams.pushforward > 0 and one_cpu_process and hasattr(datamodule, "push_forward"):
+            self.loader_pushforward = datamodule.push_forward(self.model, self.hparams.pushforward)
+
+    def on_train_start(self) -> None:
+        self._publish_weights(self.current_epoch, 0)
+
+    def on_train_epoch_start(self) -> None:
+        self._publish_weights(self.current_epoch, 0)
+
+    def on_train_batch_end(self, outputs: Any, batch: ParticleGraph, batch_index: int) -> None:
+        if self.loader_pushforward is not None:  # the weights batch position + 1 trains with
+            self._publish_weights(batch.epoch, batch.position + 1)
+
+    def on_train_end(self) -> None:
+        if self.loader_pushforward is not None:
+            self.loader_pushforward.snapshots.stop()
+
+    def on_exception(self, exception: BaseException) -> None:
+        self.on_train_end()
+
+    def _publish_weights(self, epoch: int, position: int) -> None:
+        if self.loader_pushforward is not None:
+            self.loader_pushforward.snapshots.publish(self.model, epoch, position)
+
     def training_step(self, batch: ParticleGraph, batch_index: int) -> torch.Tensor:
-        if self.hparams.pushforward > 0:
+        if self.hparams.pushforward > 0 and self.loader_pushforward is None:
             steps = torch.randint(0, self.hparams.pushforward + 1, (batch.num_graphs,)).tolist()
-            batch = pushed_forward(self.model, batch, self.trainer.datamodule.datasets["train"], steps)
+            samples = list(zip(batch.rollout.tolist(), batch.frame.tolist()))
+            dataset = self.trainer.datamodule.datasets["train"]
+            batch = pushed_forward(self.model, dataset, samples, steps).to(self.device)
         if self.hparams.velocity_noise > 0:
             batch = add_input_noise(batch, self.hparams.velocity_noise, self.scene.dt)
         loss = self.loss(batch)

@@ -2,12 +2,11 @@
 
 import pytest
 import torch
-from torch_geometric.data import Batch
 
+from datamodules.pushforward import pushed_forward
 from dpi.graph.builder import GraphBuilder
 from dpi.io.rollouts import RolloutFile
 from dpi.rollout import rollout_model
-from tasks.dynamics import pushed_forward
 from tests.helpers import compose_config, samples_for, tiny_model
 
 
@@ -50,8 +49,7 @@ def test_pushforward_gives_a_float64_model_float64_graphs(simulated_data):
     model = tiny_model("ricegrip", simulated_data).double()
     dataset = samples_for(model, simulated_data, "ricegrip")
     seen = record_inputs(model)
-    batch = Batch.from_data_list([dataset[dataset.index.index((0, t))] for t in (10, 12)])
-    pushed = pushed_forward(model, batch, dataset, steps=2)
+    pushed = pushed_forward(model, dataset, [(0, 10), (0, 12)], steps=[2, 2])
     assert len(seen) == 2 and all(dtype == torch.float64 for call in seen for _, dtype, _ in call)
     assert pushed.pos.dtype == torch.float32  # the training batch keeps the data's type
 

@@ -152,6 +152,9 @@ def test_the_joblib_launcher_runs_as_many_jobs_as_the_cores_hold_at_the_threads_
     assert parallel_jobs(1) >= 1
     assert parallel_jobs(10_000) == 1
     assert parallel_jobs(1) >= parallel_jobs(2) >= parallel_jobs(1) // 2
+    assert parallel_jobs(1, workers=1) == parallel_jobs(2)  # a loader worker takes a core too
+    sweep, single = (compose_config("train", [f"experiment={x}"]) for x in ("ablation_radius_cpu", "cpu_ricegrip"))
+    assert sweep.datamodule.num_workers == 0 and single.datamodule.num_workers == 1
 
 
 def test_the_pareto_front_keeps_what_nothing_beats_in_both_time_and_error():

@@ -136,3 +136,9 @@ def test_a_missing_checkpoint_is_one_clear_error(simulated_data, tmp_path):
     )
     assert out.returncode == 2
     assert out.stderr.strip().splitlines()[-1] == f"error: ckpt_path: no checkpoint file at {tmp_path / 'nothing.ckpt'}"
+
+
+def test_a_run_whose_loader_worker_pushes_forward_trains_as_one_without(uninterrupted, simulated_data, tmp_path):
+    # the worker steps with the weights that trained the batch before, as the training process would
+    finished(start(simulated_data, tmp_path / "worker", "datamodule.num_workers=1"))
+    assert_same_training_state(load(tmp_path / "worker" / "checkpoints" / "last.ckpt"), uninterrupted)

@@ -1,8 +1,9 @@
 import torch
 from torch_geometric.data import Batch
 
+from datamodules.pushforward import pushed_forward
 from dpi.graph.data import NodeType, RelationType
-from tasks.dynamics import add_input_noise, pushed_forward
+from tasks.dynamics import add_input_noise
 from tests.helpers import samples_for, tiny_model
 
 
@@ -45,7 +46,7 @@ def test_pushforward_trains_on_the_models_own_prediction(simulated_data):
     h = dataset.history
     frames = [h + 10, h + 1, h + 2, h + 10]  # the second can take one step of its own, the others two
     batch = Batch.from_data_list([dataset[dataset.index.index((0, t))] for t in frames])
-    pushed = pushed_forward(StandStill(model), batch, dataset, steps=[0, 2, 2, 2])
+    pushed = pushed_forward(StandStill(model), dataset, [(0, t) for t in frames], steps=[0, 2, 2, 2])
     assert torch.equal(pushed.frame, batch.frame) and torch.equal(pushed.target_pos, batch.target_pos)
     particles = pushed.node_type == NodeType.PARTICLE
     graphs = pushed.to_data_list()

@@ -5,6 +5,8 @@ defaults:
   - cpu_boxbath
 
 sweep_name: ablation_heads_cpu
+datamodule:
+  num_workers: 0             # parallel jobs use the cores better than a loader worker each
 hydra:
   sweeper:
     params:

@@ -8,6 +8,7 @@ model:
   effect: 64
 datamodule:
   batch_size: 4
+  num_workers: 1             # builds batches and takes pushforward steps beside training (a second core)
 task:
   lr: 1.0e-3
   lr_patience: 3

@@ -226,6 +226,7 @@ class RolloutFile:
             self._file = h5py.File(self.path, "r")
         except OSError as error:
             raise RolloutFileError(f"{self.path}: unreadable (truncated or not HDF5): {error}") from None
+        self._datasets: dict[tuple[int, str], h5py.Dataset] = {}  # training reads frames by the thousand
         try:
             self._check_header()
         except Exception:
@@ -294,7 +295,9 @@ class RolloutFile:
 
     def frames(self, index: int, name: str, start: int, stop: int) -> np.ndarray:
         """Frames start..stop-1 of a (T, ...) dataset, without reading the rest."""
-        return self._group_of(index)[name][start:stop]
+        if (index, name) not in self._datasets:
+            self._datasets[index, name] = self._group_of(index)[name]
+        return self._datasets[index, name][start:stop]
 
     def rollout_attrs(self, index: int) -> dict[str, Any]:
         return dict(self._group_of(index).attrs)
@@ -322,6 +325,7 @@ class RolloutFile:
             yield self.rollout(index)
 
     def close(self) -> None:
+        self._datasets.clear()
         self._file.close()
 
     def __enter__(self) -> RolloutFile:

@@ -1,0 +1,129 @@
+"""Pushforward samples (Brandstetter et al. 2022): the state at t as the model itself predicts it in k
+steps (no gradient) from the true state at t - k, so that training sees the errors a rollout makes.
+
+On a CPU the train loader makes them (`Pushforward` is its collate function), in a worker process
+beside training when `num_workers` > 0: that takes this half of a training step off the training
+process. The loader steps a copy of the model with the trained weights as they were `LAG` optimiser
+steps before (`WeightSnapshots`): batch p of an epoch is pushed forward with the weights that trained
+batch p - LAG (the first LAG + 1 batches with the epoch's first), so a worker can make a batch while
+the previous one trains. The numbers do not depend on `num_workers`, and a resumed run draws what an
+uninterrupted one would.
+"""
+
+from __future__ import annotations
+
+import copy
+import multiprocessing
+
+import torch
+from torch_geometric.data import Batch
+
+from dpi.graph.data import ParticleGraph
+from dpi.rollout import predict_positions
+from dpi.state import advance, shape_state
+
+LAG = 2  # optimiser steps; at 1 the worker waits on training (RiceGrip's recipe: 5.5 against 6.2 steps/s)
+
+
+@torch.no_grad()
+def pushed_forward(model: torch.nn.Module, dataset, samples: list[tuple[int, int]], steps: list[int]) -> ParticleGraph:
+    """The samples (rollout r, frame t) of `dataset` (a RolloutSamples) as one batch, each built from
+    the model's prediction of frame t made in its `steps` steps from the true frame t - steps (or from
+    the first frame a sample can start from); targets stay the true frame t + 1."""
+    builder, dt, history = dataset.builder, model.scene.dt, dataset.history
+    starts = [max(t - k, history) for (_, t), k in zip(samples, steps)]
+    states = [dataset.states(r, start)[0] for (r, _), start in zip(samples, starts)]
+    for k in range(max(steps, default=0)):
+        moving = [i for i, ((_, t), start) in enumerate(zip(samples, starts)) if start + k < t]
+        if not moving:
+            break
+        graphs, counts = [], []
+        for i in moving:
+            structure, params = dataset.static(samples[i][0])
+            graphs.append(builder.graph(structure, states[i], params=params))
+            counts.append(structure.num_particles)
+        actual, rest = predict_positions(model, Batch.from_data_list(graphs), like=states[moving[0]].positions)
+        actual = actual.split(counts)
+        rest = rest.split(counts) if rest is not None else [None] * len(moving)
+        for j, i in enumerate(moving):
+            rollout, frame = samples[i][0], starts[i] + k + 1
+            shapes = shape_state(dataset.frames(rollout), frame, history, dt)
+            states[i] = advance(states[i], actual[j], rest[j], shapes, dt)
+    graphs = []
+    for (rollout, t), state in zip(samples, states):
+        structure, params = dataset.static(rollout)
+        graphs.append(
+            builder.graph(structure, state, dataset.states(rollout, t)[1], rollout=rollout, frame=t, params=params)
+        )
+    return Batch.from_data_list(graphs)
+
+
+class WeightSnapshots:
+    """A model's parameters at LAG + 1 points of training, in shared memory, each under its key (epoch,
+    batch position): the training process publishes, the loader's processes wait for the key they
+    need and load it. LAG + 1 slots suffice: while batch p is made, training can publish (e, p) at
+    the latest, and (e, p - LAG) is the one batch p needs.
+
+    Shapes: slots (LAG + 1, parameters), keys (LAG + 1, 2), latest_epoch (1,), stopped (1,).
+    """
+
+    def __init__(self, model: torch.nn.Module):
+        count = sum(p.numel() for p in model.parameters())
+        self.slots = torch.zeros(LAG + 1, count).share_memory_()
+        self.keys = torch.full((LAG + 1, 2), -1, dtype=torch.long).share_memory_()
+        self.latest_epoch = torch.full((1,), -1, dtype=torch.long).share_memory_()
+        self.stopped = torch.zeros(1, dtype=torch.bool).share_memory_()
+        self.changed = multiprocessing.get_context().Condition()
+
+    def publish(self, model: torch.nn.Module, epoch: int, position: int) -> None:
+        """The model's weights now, as the ones batch `position` of `epoch` starts training with."""
+        with self.changed:
+            slot = position % (LAG + 1)
+            self.slots[slot] = torch.nn.utils.parameters_to_vector(p.detach() for p in model.parameters())
+            self.keys[slot] = torch.tensor([epoch, position])
+            self.latest_epoch[0] = max(int(self.latest_epoch[0]), epoch)
+            self.changed.notify_all()
+
+    def stop(self) -> None:
+        """Training ended: waiting loaders give up (their batches are not used)."""
+        with self.changed:
+            self.stopped[0] = True
+            self.changed.notify_all()
+
+    def load_into(self, model: torch.nn.Module, epoch: int, position: int, wait: bool) -> None:
+        """Copy the weights of (epoch, position) into `model`, waiting for them where `wait`. A batch of an
+        epoch training has left (one made ahead of a limit on the epoch's batches) is not waited for."""
+        key = torch.tensor([epoch, position])
+        slot = position % (LAG + 1)
+
+        def ready() -> bool:
+            return torch.equal(self.keys[slot], key) or int(self.latest_epoch[0]) > epoch or bool(self.stopped[0])
+
+        with self.changed:
+            if not wait and not ready():
+                raise RuntimeError(f"pushforward: weights of epoch {epoch} batch {position} were never published")
+            self.changed.wait_for(ready)
+            if torch.equal(self.keys[slot], key):
+                torch.nn.utils.vector_to_parameters(self.slots[slot].clone(), model.parameters())
+
+
+class Pushforward:
+    """The train loader's collate function: a batch of samples (epoch, batch position, rollout, t),
+    each pushed forward by 0..`max_steps` steps (uniformly, drawn from (seed, epoch, position), so
+    the same in any process) with a copy of `model` loaded with the weights that trained batch
+    position - LAG. Its `epoch` and `position` go with the batch, so training publishes the weights after it
+    under the next position."""
+
+    def __init__(self, model: torch.nn.Module, dataset, max_steps: int, seed: int, in_workers: bool):
+        self.model = copy.deepcopy(model).requires_grad_(False)
+        self.snapshots = WeightSnapshots(model)
+        self.dataset, self.max_steps, self.seed, self.in_workers = dataset, int(max_steps), int(seed), in_workers
+
+    def __call__(self, items: list[tuple[int, int, int, int]]) -> ParticleGraph:
+        epoch, position = items[0][0], items[0][1]
+        self.snapshots.load_into(self.model, epoch, max(position - LAG, 0), wait=self.in_workers)
+        draws = torch.Generator().manual_seed(hash((self.seed, epoch, position)))
+        steps = torch.randint(0, self.max_steps + 1, (len(items),), generator=draws).tolist()
+        batch = pushed_forward(self.model, self.dataset, [(r, t) for _, _, r, t in items], steps)
+        batch.epoch, batch.position = epoch, position
+        return batch
