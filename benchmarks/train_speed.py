@@ -49,7 +49,7 @@ def measure(env: str, data: str, batch: int, workers: int, steps: int) -> dict:
     hparams = task.hparams
     pushforward = datamodule.push_forward(task.model, hparams.pushforward) if hparams.pushforward > 0 else None
     if pushforward is not None:
-        pushforward.snapshots.publish(task.model, 0, 0)
+        pushforward.epoch_started(task.model, 0)
     seconds = dict.fromkeys(PHASES, 0.0)
     loader = iter(datamodule.train_dataloader())
     for step in range(steps + 2):
@@ -67,7 +67,7 @@ def measure(env: str, data: str, batch: int, workers: int, steps: int) -> dict:
         marks.append(time.perf_counter())
         optimiser.step()
         if pushforward is not None:  # as DynamicsTask.on_train_batch_end
-            pushforward.snapshots.publish(task.model, graph.epoch, graph.position + 1)
+            pushforward.batch_trained(task.model, graph)
         marks.append(time.perf_counter())
         for phase, begin, end in zip(PHASES, [started, *marks], marks):
             seconds[phase] += end - begin

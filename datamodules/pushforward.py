@@ -111,8 +111,8 @@ class Pushforward:
     """The train loader's collate function: a batch of samples (epoch, batch position, rollout, t),
     each pushed forward by 0..`max_steps` steps (uniformly, drawn from (seed, epoch, position), so
     the same in any process) with a copy of `model` loaded with the weights that trained batch
-    position - LAG. Its `epoch` and `position` go with the batch, so training publishes the weights after it
-    under the next position."""
+    position - LAG. Training reports each epoch's start and each batch it trained (the batch carries
+    its `epoch` and `position`), which publishes the weights the next batch starts with."""
 
     def __init__(self, model: torch.nn.Module, dataset, max_steps: int, seed: int, in_workers: bool):
         self.model = copy.deepcopy(model).requires_grad_(False)
@@ -127,3 +127,9 @@ class Pushforward:
         batch = pushed_forward(self.model, self.dataset, [(r, t) for _, _, r, t in items], steps)
         batch.epoch, batch.position = epoch, position
         return batch
+
+    def epoch_started(self, model: torch.nn.Module, epoch: int) -> None:
+        self.snapshots.publish(model, epoch, 0)
+
+    def batch_trained(self, model: torch.nn.Module, batch: ParticleGraph) -> None:
+        self.snapshots.publish(model, batch.epoch, batch.position + 1)

@@ -50,7 +50,7 @@ class DynamicsTask(pl.LightningModule):
     0..k, uniformly, so clean states stay in training) to reach the state at t it is trained on (the
     pushforward trick, Brandstetter et al. 2022): it learns to correct the errors it makes itself, as
     a rollout needs. On one CPU process the train loader takes these steps (in its workers, beside
-    training) with the weights of one optimiser step before; elsewhere (GPU, DDP) the training step
+    training) with the weights of two optimiser steps before; elsewhere (GPU, DDP) the training step
     takes them with the current weights (datamodules/pushforward.py).
     """
 
@@ -94,15 +94,19 @@ class DynamicsTask(pl.LightningModule):
         if self.hparams.pushforward > 0 and one_cpu_process and hasattr(datamodule, "push_forward"):
             self.loader_pushforward = datamodule.push_forward(self.model, self.hparams.pushforward)
 
-    def on_train_start(self) -> None:
-        self._publish_weights(self.current_epoch, 0)
+    def on_train_start(self) -> None:  # also where a run resumed mid-epoch starts
+        self._report_epoch_start()
 
     def on_train_epoch_start(self) -> None:
-        self._publish_weights(self.current_epoch, 0)
+        self._report_epoch_start()
+
+    def _report_epoch_start(self) -> None:
+        if self.loader_pushforward is not None:
+            self.loader_pushforward.epoch_started(self.model, self.current_epoch)
 
     def on_train_batch_end(self, outputs: Any, batch: ParticleGraph, batch_index: int) -> None:
-        if self.loader_pushforward is not None:  # the weights batch position + 1 trains with
-            self._publish_weights(batch.epoch, batch.position + 1)
+        if self.loader_pushforward is not None:
+            self.loader_pushforward.batch_trained(self.model, batch)
 
     def on_train_end(self) -> None:
         if self.loader_pushforward is not None:
@@ -110,10 +114,6 @@ class DynamicsTask(pl.LightningModule):
 
     def on_exception(self, exception: BaseException) -> None:
         self.on_train_end()
-
-    def _publish_weights(self, epoch: int, position: int) -> None:
-        if self.loader_pushforward is not None:
-            self.loader_pushforward.snapshots.publish(self.model, epoch, position)
 
     def training_step(self, batch: ParticleGraph, batch_index: int) -> torch.Tensor:
         if self.hparams.pushforward > 0 and self.loader_pushforward is None:
