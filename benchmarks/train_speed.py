@@ -81,7 +81,7 @@ def measure(env: str, data: str, batch: int, workers: int, steps: int) -> dict:
         **{phase: 100 * s / total for phase, s in seconds.items()},
     }
     if pushforward is not None:
-        pushforward.snapshots.stop()
+        pushforward.training_ended()
     return result
 
 

@@ -112,7 +112,7 @@ class Pushforward:
     each pushed forward by 0..`max_steps` steps (uniformly, drawn from (seed, epoch, position), so
     the same in any process) with a copy of `model` loaded with the weights that trained batch
     position - LAG. Training reports each epoch's start and each batch it trained (the batch carries
-    its `epoch` and `position`), which publishes the weights the next batch starts with."""
+    its `epoch` and `position`), which publishes the weights the next batch starts with, and its end."""
 
     def __init__(self, model: torch.nn.Module, dataset, max_steps: int, seed: int, in_workers: bool):
         self.model = copy.deepcopy(model).requires_grad_(False)
@@ -133,3 +133,6 @@ class Pushforward:
 
     def batch_trained(self, model: torch.nn.Module, batch: ParticleGraph) -> None:
         self.snapshots.publish(model, batch.epoch, batch.position + 1)
+
+    def training_ended(self) -> None:
+        self.snapshots.stop()

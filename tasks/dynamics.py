@@ -110,7 +110,7 @@ class DynamicsTask(pl.LightningModule):
 
     def on_train_end(self) -> None:
         if self.loader_pushforward is not None:
-            self.loader_pushforward.snapshots.stop()
+            self.loader_pushforward.training_ended()
 
     def on_exception(self, exception: BaseException) -> None:
         self.on_train_end()
