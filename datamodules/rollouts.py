@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import lightning.pytorch as pl
 import torch
-from torch.utils.data import Dataset, Sampler
-from torch_geometric.loader import DataLoader
+from torch.utils.data import DataLoader, Dataset, Sampler
+from torch_geometric.loader.dataloader import Collater
 
+from datamodules.packing import PackInWorkers, UnpackingDataLoader
 from datamodules.pushforward import Pushforward
 from dpi.errors import RolloutFileError
 from dpi.graph.builder import GraphBuilder, RolloutStructure
@@ -170,15 +171,15 @@ class RolloutDataModule(pl.LightningDataModule):
                 dataset.static(0)
                 dataset.rollouts.close()  # reopened in each worker
 
-    def _loader(self, split: str, shuffle: bool) -> DataLoader:
-        persistent = self.num_workers > 0
-        dataset = self.datasets[split]
-        return DataLoader(
-            dataset,
+    def _loader(self, items: Dataset, collate: Callable[[list], Any], sampler: Sampler | None) -> DataLoader:
+        """Batches of `items` made by `collate`, in the workers where there are any (one buffer each)."""
+        return UnpackingDataLoader(
+            items,
             batch_size=self.batch_size,
-            sampler=EpochShuffle(len(dataset), self.seed, persistent) if shuffle else None,
+            collate_fn=PackInWorkers(collate),
+            sampler=sampler,
             num_workers=self.num_workers,
-            persistent_workers=persistent,
+            persistent_workers=self.num_workers > 0,
             generator=torch.Generator().manual_seed(self.seed),
         )
 
@@ -190,18 +191,13 @@ class RolloutDataModule(pl.LightningDataModule):
         return self.pushforward
 
     def train_dataloader(self) -> DataLoader:
-        if self.pushforward is None:
-            return self._loader("train", shuffle=True)
         dataset = self.datasets["train"]
-        return torch.utils.data.DataLoader(  # the same orders whatever the workers
-            SampleKeys(dataset, self.batch_size),
-            batch_size=self.batch_size,
-            sampler=EpochShuffle(len(dataset), self.seed, persistent_workers=False, tagged=True),
-            num_workers=self.num_workers,
-            persistent_workers=self.num_workers > 0,
-            generator=torch.Generator().manual_seed(self.seed),
-            collate_fn=self.pushforward,
-        )
+        if self.pushforward is None:
+            return self._loader(dataset, Collater(dataset), EpochShuffle(len(dataset), self.seed, self.num_workers > 0))
+        # keyed samples, so the same pushforward steps are drawn whatever the workers
+        sampler = EpochShuffle(len(dataset), self.seed, persistent_workers=False, tagged=True)
+        return self._loader(SampleKeys(dataset, self.batch_size), self.pushforward, sampler)
 
     def val_dataloader(self) -> DataLoader:
-        return self._loader("valid", shuffle=False)
+        dataset = self.datasets["valid"]
+        return self._loader(dataset, Collater(dataset), sampler=None)

@@ -1,9 +1,13 @@
+import pickle
+
 import numpy as np
 import pytest
 import torch
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
+from torch_geometric.data import Batch, Data
 
+from datamodules.packing import PackedBatch
 from dpi.errors import RolloutFileError
 from dpi.graph import NodeType
 from dpi.io.rollouts import RolloutFile
@@ -121,3 +125,28 @@ def test_data_of_another_env_is_refused(simulated_data, tmp_path):
 def test_missing_split_names_the_file(tmp_path):
     with pytest.raises(RolloutFileError, match="fluidshake/train.h5: no such rollout file"):
         datamodule("fluidshake", tmp_path / "nothing", tmp_path)
+
+
+def test_a_packed_batch_travels_as_one_buffer_and_unpacks_to_the_same_tensors():
+    graphs = [
+        Data(
+            pos=torch.randn(n, 3),
+            edge_index=torch.randint(0, n, (2, 2 * n)),
+            fluid=torch.rand(n) > 0.5,
+            empty=torch.zeros(0, 3),
+            scale=torch.tensor(float(n)),
+            name=f"g{n}",
+        )
+        for n in (3, 5)
+    ]
+    batch = Batch.from_data_list(graphs)
+    packed = PackedBatch(batch)
+    arrived = pickle.loads(pickle.dumps(packed))
+    assert [type(v) for v in vars(arrived).values()].count(torch.Tensor) == 1  # the buffer, nothing else
+    unpacked = arrived.unpack()
+    assert isinstance(unpacked, Batch) and unpacked.num_graphs == 2 and unpacked.name == ["g3", "g5"]
+    for key in ("pos", "edge_index", "fluid", "empty", "scale", "batch", "ptr"):
+        assert unpacked[key].dtype == batch[key].dtype and torch.equal(unpacked[key], batch[key])
+    assert torch.equal(unpacked.get_example(1).edge_index, graphs[1].edge_index)  # slice tables came too
+    with pytest.raises(ValueError, match="requires grad"):
+        PackedBatch(Data(x=torch.ones(2, requires_grad=True)))

@@ -6,7 +6,5 @@ defaults:
   - common
 
 bootstrap_rollouts: 200
-datamodule:
-  num_workers: 0             # no pushforward: a worker's batch transfer costs what it saves (docs/speed.md)
 trainer:
   max_steps: 30000
