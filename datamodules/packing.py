@@ -59,7 +59,7 @@ class PackedBatch:
             if tensor.requires_grad:
                 raise ValueError("PackedBatch: a tensor requires grad; loader batches hold data only")
             self.layout.append((tensor.dtype, tuple(tensor.shape), end))
-            end += -(-tensor.numel() * tensor.element_size() // ALIGN) * ALIGN
+            end += -(-tensor.nbytes // ALIGN) * ALIGN  # rounded up to the next aligned start
         self.buffer = torch.empty(end, dtype=torch.uint8)
         for tensor, part in zip(tensors, self._parts()):
             part.copy_(tensor.reshape(-1))
@@ -68,9 +68,8 @@ class PackedBatch:
         """Views of the buffer, one per tensor, in its dtype and (flat) length."""
         parts = []
         for dtype, shape, offset in self.layout:
-            count = torch.Size(shape).numel()
-            size = torch.empty((), dtype=dtype).element_size()
-            parts.append(self.buffer[offset : offset + count * size].view(dtype))
+            nbytes = torch.Size(shape).numel() * dtype.itemsize
+            parts.append(self.buffer[offset : offset + nbytes].view(dtype))
         return parts
 
     def unpack(self) -> Any:
