@@ -19,9 +19,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-import torch
 from hydra import compose, initialize_config_dir
 
+from dpi.entry import setup_process
 from dpi.graph.builder import GraphBuilder
 from dpi.provenance import provenance, replace_section
 from dpi.rollout import StepTimer, rollout_models
@@ -86,7 +86,7 @@ def main() -> None:
     ]
     print("\n".join(lines), flush=True)
     for threads in args.threads:
-        torch.set_num_threads(threads)
+        setup_process(threads)
         for ckpt in args.checkpoints:
             for r in measure(ckpt, args.rollouts, args.steps, args.batches, args.repeats):
                 per_step = [1000 * r[part] / r["steps"] for part in ("graph", "model")]

@@ -27,6 +27,7 @@ from omegaconf import OmegaConf
 
 from dpi.control.methods import Planner, PlanSettings
 from dpi.control.scenes import control_for
+from dpi.entry import setup_process
 from dpi.graph.builder import GraphBuilder
 from dpi.provenance import provenance, replace_section
 from tasks.checkpoints import load_task
@@ -136,7 +137,7 @@ def timing_table(checkpoints: list[Path], threads: list[int], repeats: int) -> l
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for count in threads:
-        torch.set_num_threads(count)
+        setup_process(count)
         for ckpt in checkpoints:
             t = time_candidates(ckpt, repeats)
             lines.append(
@@ -160,7 +161,7 @@ def main() -> None:
     if not args.runs and not args.timing:
         parser.error("give --runs (dpi.control run dirs), --timing (checkpoints), or both")
     if args.runs:
-        torch.set_num_threads(args.threads[0])
+        setup_process(args.threads[0])
         figures = args.out.parent / "figures" / args.section if args.out else None
         command = "python benchmarks/control_report.py --runs <run dirs>"
         command += f" --section {args.section}" if args.section != "control" else ""

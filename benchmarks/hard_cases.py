@@ -31,6 +31,7 @@ import yaml  # noqa: E402
 from hydra import compose, initialize_config_dir  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
+from dpi.entry import setup_process
 from dpi.experiments.tables import DIVERGED  # noqa: E402
 from dpi.graph.builder import GraphBuilder  # noqa: E402
 from dpi.metrics import step_mse  # noqa: E402
@@ -198,7 +199,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
+    setup_process(args.threads)
     results, scenes = [], {}
     for checkpoint in args.checkpoints:
         task = load_task(checkpoint)

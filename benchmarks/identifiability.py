@@ -35,6 +35,7 @@ from tqdm import tqdm
 from dpi.control.methods import ExecutedSteps, Planner, PlanSettings
 from dpi.control.plan_rollout import rollout_plans
 from dpi.control.scenes import GripControl
+from dpi.entry import setup_process
 from dpi.graph.builder import GraphBuilder
 from dpi.provenance import provenance, replace_section
 from dpi.sim.scenes import ricegrip
@@ -120,7 +121,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
+    setup_process(args.threads)
     task = load_task(args.checkpoint)
     env = OmegaConf.create(dict(task.hparams.env))
     if env.name != "ricegrip":

@@ -31,6 +31,7 @@ import torch  # noqa: E402
 from hydra import compose, initialize_config_dir  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
+from dpi.entry import setup_process
 from dpi.graph.builder import GraphBuilder  # noqa: E402
 from dpi.model.build import build_model  # noqa: E402
 from dpi.model.flops import step_products  # noqa: E402
@@ -57,7 +58,7 @@ def setup(threads: int, precision: str, device: str):
     stats = {"position": unit, "velocity": unit}
     scene = Scene.for_model(env, args)
     torch.manual_seed(0)
-    torch.set_num_threads(threads)
+    setup_process(threads)
     model = build_model(args, scene, stats).eval().to(device)
     return model, GraphBuilder(scene, "kdtree", **model.graph_settings), env["neighbor_radius"]
 

@@ -33,6 +33,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
 from hydra import compose, initialize_config_dir  # noqa: E402
 
+from dpi.entry import setup_process
 from dpi.evaluate import evaluate  # noqa: E402
 from dpi.experiments.runs import read_run  # noqa: E402
 from dpi.provenance import provenance, replace_section, shown_command  # noqa: E402
@@ -201,7 +202,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--out", type=Path, help="a Markdown file whose seeds section to rewrite")
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
+    setup_process(args.threads)
     results = [measure(run, args.reference, args.valid_rollouts, args.threads) for run in args.runs]
     tables = [runs_table(results), spread_table(results), rules_table(results, args.valid_rollouts)]
     text = "\n\n".join(t for t in tables if t)

@@ -27,6 +27,7 @@ from omegaconf import OmegaConf
 from torch.utils.flop_counter import FlopCounterMode
 
 from datamodules.rollouts import RolloutSamples
+from dpi.entry import setup_process
 from dpi.graph.builder import GraphBuilder
 from dpi.io.rollouts import RolloutSet, split_paths
 from dpi.io.stats import load_or_compute_stats
@@ -141,7 +142,7 @@ def main() -> None:
     lines = list(header)
     print("\n".join(lines), flush=True)
     for threads in args.threads:
-        torch.set_num_threads(threads)
+        setup_process(threads)
         for env in args.envs:
             r = measure(env, args.data, args.preset, model_args, args.steps, args.backend, args.device)
             lines.append(

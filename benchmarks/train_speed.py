@@ -24,6 +24,7 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
+from dpi.entry import setup_process
 from dpi.io.rollouts import RolloutSet, split_paths
 from dpi.io.stats import load_or_compute_stats
 from dpi.provenance import provenance, replace_section, shown_command
@@ -95,7 +96,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--out", type=Path, help="a Markdown file whose train_speed section to rewrite")
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
+    setup_process(args.threads)
     lines = [
         "| env | batch | workers | steps/s | samples/s | " + " | ".join(f"{p} %" for p in PHASES) + " |",
         "| --- | ---: | ---: | ---: | ---: | " + " | ".join("---:" for _ in PHASES) + " |",

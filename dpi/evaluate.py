@@ -15,7 +15,7 @@ import hydra
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from dpi.entry import finish, output_dir
+from dpi.entry import finish, output_dir, setup_process
 from dpi.errors import UserError, exit_on_user_error
 from dpi.evaluation import evaluate_split, is_flex_layout, load_rollouts, rollout_source
 from dpi.graph.builder import GraphBuilder
@@ -59,7 +59,7 @@ def _data(cfg: DictConfig, env: dict) -> Path:
 
 
 def evaluate(cfg: DictConfig) -> dict:
-    torch.set_num_threads(int(cfg.threads))
+    setup_process(int(cfg.threads))
     model, env = _model_and_env(cfg)
     if cfg.get("precision") is not None:
         set_precision(model, cfg.precision)

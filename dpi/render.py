@@ -10,11 +10,10 @@ import time
 from pathlib import Path
 
 import hydra
-import torch
 from omegaconf import DictConfig
 from tqdm import tqdm
 
-from dpi.entry import finish, output_dir
+from dpi.entry import finish, output_dir, setup_process
 from dpi.errors import UserError, exit_on_user_error
 from dpi.evaluation import load_rollouts, nth_rollout, rollout_source
 from dpi.metrics import rollout_metrics
@@ -23,7 +22,7 @@ from tasks.checkpoints import load_task
 
 
 def render(cfg: DictConfig) -> dict:
-    torch.set_num_threads(int(cfg.threads))
+    setup_process(int(cfg.threads))
     out = Path(str(cfg.out))
     check_format(out)
     task = load_task(cfg.ckpt)

@@ -13,11 +13,10 @@ import shutil
 from pathlib import Path
 
 import hydra
-import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from dpi.entry import finish, json_safe, output_dir
+from dpi.entry import finish, json_safe, output_dir, setup_process
 from dpi.errors import UserError, exit_on_user_error
 from dpi.experiments.figures import (
     ABLATIONS,
@@ -106,7 +105,7 @@ def _speed_text(per_env: dict[str, list[dict]]) -> str:
 
 
 def report(cfg: DictConfig) -> dict:
-    torch.set_num_threads(int(cfg.threads))
+    setup_process(int(cfg.threads))
     out = output_dir(cfg)
     found = find_runs(list(cfg.inputs))
     skipped = [run for run in found if "skipped" in run.metrics]  # a model that does not fit its scene

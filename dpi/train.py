@@ -21,7 +21,7 @@ from lightning.pytorch.callbacks import LearningRateMonitor, OnExceptionCheckpoi
 from lightning.pytorch.utilities.exceptions import SIGTERMException
 from omegaconf import DictConfig, OmegaConf
 
-from dpi.entry import finish, output_dir
+from dpi.entry import finish, output_dir, setup_process
 from dpi.errors import NotApplicable, UserError, exit_on_user_error
 from dpi.evaluation import evaluate_split, flex_dir, load_rollouts
 from dpi.io.flex import rollout_dirs, run_import
@@ -102,7 +102,7 @@ def train(cfg: DictConfig) -> dict | None:
     env, model = OmegaConf.to_container(cfg.env, resolve=True), OmegaConf.to_container(cfg.model, resolve=True)
     scene = Scene.for_model(env, model)  # the one scene of this run: datamodule, model and rollouts share it
     pl.seed_everything(int(cfg.seed), workers=True)
-    torch.set_num_threads(int(cfg.threads))
+    setup_process(int(cfg.threads))
     ensure_data(cfg)
     stats = load_or_compute_stats(RolloutSet(split_paths(cfg.paths.data_dir, scene.name, "train")))
     task = instantiate(cfg.task)(env=env, model=model, stats=stats, scene=scene)

@@ -13,13 +13,12 @@ import time
 
 import hydra
 import numpy as np
-import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from dpi.control.methods import Planner, PlanSettings, check_methods
 from dpi.control.scenes import control_for
-from dpi.entry import finish, json_safe, output_dir
+from dpi.entry import finish, json_safe, output_dir, setup_process
 from dpi.errors import UserError, exit_on_user_error
 from dpi.graph.builder import GraphBuilder
 from dpi.visual.control import write_episode_figure
@@ -33,7 +32,7 @@ def seeds(seed: int, episode: int) -> tuple[np.random.Generator, np.random.Gener
 
 
 def control(cfg: DictConfig) -> dict:
-    torch.set_num_threads(int(cfg.threads))
+    setup_process(int(cfg.threads))
     task = load_task(cfg.ckpt)
     env = OmegaConf.create(dict(task.hparams.env))
     if env.name != cfg.env.name:
