@@ -40,7 +40,7 @@ def fresh_rollouts(env_name: str, count: int, frames: int) -> list:
 
 def measure(ckpt: Path, count: int, steps: int, batches: list[int], repeats: int) -> list[dict]:
     model = load_task(ckpt).model
-    builder = GraphBuilder(model.scene, "kdtree", **model.graph_settings)
+    builder = GraphBuilder(model.scene, **model.graph_settings)
     rollouts = fresh_rollouts(model.scene.name, count, model.scene.history + 1 + steps)
     seconds: dict[int, list[tuple[float, float, float]]] = {b: [] for b in batches}
     for _ in range(repeats + 1):  # the first pass warms up

@@ -93,7 +93,7 @@ def time_candidates(ckpt: Path, repeats: int) -> dict:
         env, OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "control_env" / f"{env.name}.yaml")
     )
     model = task.model
-    planner = Planner(model, GraphBuilder(model.scene, "kdtree", **model.graph_settings), control, PlanSettings())
+    planner = Planner(model, GraphBuilder(model.scene, **model.graph_settings), control, PlanSettings())
     episode = control.start(np.random.default_rng(0))
     structure = planner.structure(episode)
     plans = control.sample(episode, np.random.default_rng(1), 20)

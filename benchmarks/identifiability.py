@@ -128,7 +128,7 @@ def main() -> None:
         raise SystemExit(f"--checkpoint {args.checkpoint}: a {env.name} checkpoint; this measures RiceGrip")
     model = task.model
     control = GripControl(env, grips=1)
-    planner = Planner(model, GraphBuilder(model.scene, "kdtree", **model.graph_settings), control, PlanSettings())
+    planner = Planner(model, GraphBuilder(model.scene, **model.graph_settings), control, PlanSettings())
     points = np.linspace(0.0, 1.0, args.values)
     per_episode = [episode_errors(k, env, planner, control, points) for k in tqdm(range(args.episodes), "episodes")]
     command = (

@@ -60,7 +60,7 @@ def setup(threads: int, precision: str, device: str):
     torch.manual_seed(0)
     setup_process(threads)
     model = build_model(args, scene, stats).eval().to(device)
-    return model, GraphBuilder(scene, "kdtree", **model.graph_settings), env["neighbor_radius"]
+    return model, GraphBuilder(scene, **model.graph_settings), env["neighbor_radius"]
 
 
 def synchronized(device: torch.device) -> float:
@@ -87,7 +87,7 @@ def measure(model, builder: GraphBuilder, radius: float, count: int, repeats: in
     with torch.no_grad():
         for _ in range(repeats + 1):
             started = synchronized(device)
-            graph = builder.graph(structure, state).to(device)  # built on the CPU (kdtree), then moved
+            graph = builder.graph(structure, state).to(device)  # built on the CPU (grid search), then moved
             built = synchronized(device)
             model(graph)
             graph_s.append(built - started)

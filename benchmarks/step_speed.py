@@ -29,6 +29,7 @@ from torch.utils.flop_counter import FlopCounterMode
 from datamodules.rollouts import RolloutSamples
 from dpi.entry import setup_process
 from dpi.graph.builder import GraphBuilder
+from dpi.graph.neighbors import DEFAULT_BACKEND
 from dpi.io.rollouts import RolloutSet, split_paths
 from dpi.io.stats import load_or_compute_stats
 from dpi.model.build import build_model
@@ -91,7 +92,7 @@ def measure(env: str, data: str, preset: str, model_args: dict, steps: int, back
             model(samples[int(picks[0])].to(device))  # warm-up
         for i in picks:
             started = time.perf_counter()
-            graph = samples[int(i)].to(device)  # built on the CPU (kdtree), then moved
+            graph = samples[int(i)].to(device)  # built on the CPU, then moved
             graph_s.append(time.perf_counter() - started)
             relations.append(graph.edge_index.shape[1])
             products = step_products(models["fast"], graph)
@@ -126,7 +127,7 @@ def main() -> None:
     parser.add_argument("--envs", nargs="+", default=["fluidfall", "boxbath", "fluidshake", "ricegrip"])
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--steps", type=int, default=20)
-    parser.add_argument("--backend", default="kdtree")
+    parser.add_argument("--backend", default=DEFAULT_BACKEND)
     parser.add_argument("--device", default="cpu", help="where the models run (cpu, cuda)")
     parser.add_argument("--preset", choices=("paper", "recipe"), default="paper")
     parser.add_argument("--out", type=Path, help="a Markdown file whose step_speed section to rewrite")

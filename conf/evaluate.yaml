@@ -14,7 +14,7 @@ flex: false                  # true: the env's FleX rollouts in reference_dir in
 reference_dir: ${oc.env:DPI_REFERENCE,${paths.root_dir}/data/flex}
 split: valid
 max_rollouts: null           # null: every rollout of the split
-neighbor_backend: kdtree
+neighbor_backend: grid
 device: cpu                  # where the model and its graphs run (cpu, cuda, cuda:1, ...)
 threads: 1
 precision: null              # float32 or bf16 (the propagation stages under bfloat16 autocast); null: the checkpoint's own

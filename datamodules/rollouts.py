@@ -15,6 +15,7 @@ from datamodules.pushforward import Pushforward
 from dpi.errors import RolloutFileError
 from dpi.graph.builder import GraphBuilder, RolloutStructure
 from dpi.graph.data import ParticleGraph
+from dpi.graph.neighbors import DEFAULT_BACKEND
 from dpi.io.rollouts import RolloutSet, StoredRollout, split_paths
 from dpi.io.stats import load_or_compute_stats
 from dpi.scene import Scene
@@ -131,7 +132,7 @@ class RolloutDataModule(pl.LightningDataModule):
         data_dir: str,
         scene: Scene,
         graph_settings: Mapping[str, Any] | None = None,
-        neighbor_backend: str = "kdtree",
+        neighbor_backend: str = DEFAULT_BACKEND,
         batch_size: int = 4,
         num_workers: int = 0,
         seed: int = 0,

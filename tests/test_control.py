@@ -81,7 +81,7 @@ FIELDS = {
 
 def short_planner(model, env_name: str, settings: PlanSettings) -> Planner:
     """A planner over a few frames: FluidShake's window of 4, RiceGrip's one grip of 4 frames."""
-    builder = GraphBuilder(model.scene, "kdtree", **model.graph_settings)
+    builder = GraphBuilder(model.scene, **model.graph_settings)
     if env_name == "fluidshake":
         control = ShakeControl(env_config(env_name), window=4, start_frame=3)
     else:

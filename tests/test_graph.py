@@ -10,7 +10,7 @@ from dpi.clustering import kmeans
 from dpi.errors import ConfigError
 from dpi.graph import NodeType, RelationType
 from dpi.graph.builder import GraphBuilder, RootMeans
-from dpi.graph.neighbors import radius_pairs
+from dpi.graph.neighbors import BACKENDS, radius_pairs
 from dpi.graph.shapes import box_surface_distance, box_surface_offsets
 from dpi.io.rollouts import RolloutFile, RolloutSet
 from dpi.scene import Scene
@@ -37,19 +37,30 @@ def test_fluidfall_first_frame_matches_a_pairwise_count(imported_data):
     graph = samples[0]
     assert graph.frame == 0
     assert int((graph.relation_type == RelationType.PARTICLE_PARTICLE).sum()) == pairwise
-    for backend in ("kdtree", "torch_cluster", "brute_force"):
+    for backend in BACKENDS:
         assert radius_pairs(points.astype(np.float32), 0.08, backend).shape[1] == pairwise
 
 
 @pytest.mark.parametrize("env", ENVS)
-def test_torch_cluster_and_kdtree_agree(env, simulated_data):
+def test_neighbor_backends_agree(env, simulated_data):
     with RolloutFile(simulated_data / env / "valid.h5") as f:
         for rollout in f:
             for t in (0, rollout.num_frames // 2, rollout.num_frames - 1):
                 points = rollout.positions[t]
-                kdtree = radius_pairs(points, 0.08, "kdtree")
-                assert torch.equal(kdtree, radius_pairs(points, 0.08, "torch_cluster"))
-                assert torch.equal(kdtree, radius_pairs(points, 0.08, "brute_force"))
+                brute_force = radius_pairs(points, 0.08, "brute_force")
+                for backend in ("grid", "kdtree", "torch_cluster"):
+                    assert torch.equal(radius_pairs(points, 0.08, backend), brute_force), backend
+
+
+def test_grid_pairs_match_at_the_radius_and_far_apart():
+    # Pairs at exactly the radius in float32 (a lattice of spacing r) are out, as in torch-cluster;
+    # points 1e19 apart (a diverged rollout) overflow the grid's cell keys and take the KD-tree.
+    r = 0.08
+    lattice = torch.stack(torch.meshgrid(*[torch.arange(6.0) * r] * 3, indexing="ij"), -1).reshape(-1, 3)
+    jittered = lattice + torch.rand(lattice.shape, generator=torch.Generator().manual_seed(0)) * 1e-7
+    diverged = torch.cat([lattice, torch.full((2, 3), 1e19), torch.tensor([[1e19, 1e19, 1e19 + 1e12]])])
+    for points in (lattice, jittered, diverged, lattice[:0]):
+        assert torch.equal(radius_pairs(points, r, "grid"), radius_pairs(points, r, "brute_force"))
 
 
 def test_dense_clusters_are_never_truncated():

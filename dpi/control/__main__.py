@@ -51,7 +51,7 @@ def control(cfg: DictConfig) -> dict:
         batch=int(c.batch),
     )
     model = task.model
-    planner = Planner(model, GraphBuilder(model.scene, "kdtree", **model.graph_settings), scene, settings)
+    planner = Planner(model, GraphBuilder(model.scene, **model.graph_settings), scene, settings)
     run_dir = output_dir(cfg)
     episodes = range(int(c.first_episode), int(c.first_episode) + int(c.episodes))
     per_method: dict[str, list] = {m: [] for m in methods}

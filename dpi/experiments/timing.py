@@ -85,7 +85,7 @@ def time_runs(runs: list[Run], reference_dir: str | Path, steps: int, repeats: i
         if run.env not in frames and run.joined_from is None:
             frames[run.env], data_dirs[run.env] = timing_frames(run, reference_dir, steps), run.data_dir
     models = [run_model(run, data_dirs[run.env]) for run in tqdm(runs, desc="loading models", unit="run")]
-    builders = [GraphBuilder(m.scene, "kdtree", **m.graph_settings) for m in models]
+    builders = [GraphBuilder(m.scene, **m.graph_settings) for m in models]
     passes: list[list[StepTimer]] = [[] for _ in runs]
     for attempt in tqdm(range(repeats + 1), desc="timing passes", unit="pass"):
         for i, (run, model, builder) in enumerate(zip(runs, models, builders)):

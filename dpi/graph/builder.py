@@ -11,7 +11,7 @@ import torch
 from dpi.errors import ConfigError, NotApplicable, UserError
 from dpi.graph.data import FIRST_SHAPE_KIND, ROOT_KIND, NodeType, ParticleGraph, RelationType
 from dpi.graph.hierarchy import object_roots
-from dpi.graph.neighbors import radius_pairs
+from dpi.graph.neighbors import DEFAULT_BACKEND, radius_pairs
 from dpi.graph.shapes import contact_pairs
 from dpi.materials import Material
 from dpi.scene import Scene
@@ -30,6 +30,7 @@ class RolloutStructure:
     root_index: torch.Tensor  # (2, E_root) relations among leaves and roots, node numbering
     root_type: torch.Tensor  # (E_root,) long
     rigid_object: torch.Tensor  # (objects,) bool
+    root_material: torch.Tensor  # (R,) long, the material of each root's object
     within_object: torch.Tensor | None = None  # (2, E_static): fixed within-object pairs (relations="static")
 
     @property
@@ -52,6 +53,21 @@ class RolloutStructure:
     def root_means(self) -> RootMeans:
         return RootMeans.of(self.root_of, self.num_roots)
 
+    @cached_property
+    def node_labels(self) -> dict[str, torch.Tensor]:
+        """What a graph says of its nodes that does not change over the rollout (ParticleGraph's keys),
+        made once: every step's graph shares these tensors. Shapes: each (num_nodes,) long."""
+        n, s, r = self.num_particles, self.num_shapes, self.num_roots
+        shapes = torch.arange(s)
+        return {
+            "node_type": torch.cat(
+                [torch.full((n,), NodeType.PARTICLE), torch.full((s,), NodeType.SHAPE), torch.full((r,), NodeType.ROOT)]
+            ).long(),
+            "kind": torch.cat([self.material, FIRST_SHAPE_KIND + shapes, torch.full((r,), ROOT_KIND)]).long(),
+            "material": torch.cat([self.material, torch.full((s,), -1), self.root_material]).long(),
+            "object_index": torch.cat([self.instance, len(self.rigid_object) + shapes, self.root_object]).long(),
+        }
+
 
 RELATIONS = ("radius", "complete", "static")
 
@@ -70,7 +86,7 @@ class GraphBuilder:
     def __init__(
         self,
         scene: Scene,
-        neighbor_backend: str = "kdtree",
+        neighbor_backend: str = DEFAULT_BACKEND,
         seed: int = 0,
         relations: str = "radius",
         max_particles: int | None = None,
@@ -114,6 +130,7 @@ class GraphBuilder:
             root_index=torch.zeros(2, 0, dtype=torch.long),
             root_type=torch.zeros(0, dtype=torch.long),
             rigid_object=torch.tensor([o.material == Material.RIGID for o in objects]),
+            root_material=torch.tensor([int(objects[o].material) for o in root_object], dtype=torch.long),
         )
         structure.root_index, structure.root_type = _root_relations(
             structure.root_of, structure.root_object, len(material) + num_shapes
@@ -189,26 +206,12 @@ class GraphBuilder:
     ) -> ParticleGraph:
         """A sample at time t from its state (and the state at t + 1 as targets)."""
         edge_index, relation_type = self.relations(structure, state.positions, state.shape_positions, state.shape_quats)
-        n, s, r = structure.num_particles, structure.num_shapes, structure.num_roots
-        num_objects = len(self.scene.objects)
+        s = structure.num_shapes
         data = ParticleGraph(
             edge_index=edge_index,
             relation_type=relation_type,
-            node_type=torch.cat(
-                [torch.full((n,), NodeType.PARTICLE), torch.full((s,), NodeType.SHAPE), torch.full((r,), NodeType.ROOT)]
-            ).long(),
-            kind=torch.cat(
-                [structure.material, FIRST_SHAPE_KIND + torch.arange(s), torch.full((r,), ROOT_KIND)]
-            ).long(),
-            material=torch.cat(
-                [
-                    structure.material,
-                    torch.full((s,), -1),
-                    structure.material.new_tensor([int(self.scene.objects[o].material) for o in structure.root_object]),
-                ]
-            ).long(),
-            object_index=torch.cat([structure.instance, num_objects + torch.arange(s), structure.root_object]).long(),
-            num_objects=num_objects + s,
+            **structure.node_labels,
+            num_objects=len(self.scene.objects) + s,
             num_nodes=structure.num_nodes,
             pos=self._nodes(structure, state.positions, state.shape_positions),
             vel=self._nodes(structure, state.velocities, state.shape_velocities),

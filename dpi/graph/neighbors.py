@@ -1,19 +1,26 @@
 """Radius neighbours: every ordered pair of points closer than the radius, self-pairs included.
 
-Three backends that return the same pairs: torch-cluster, a scipy KD-tree (fastest on the CPU) and a
-brute-force reference for tests. "Closer than" is strict (d < r), as in torch-cluster.
+Four backends that return the same pairs: the simulator's cell grid (fastest on the CPU; the KD-tree
+where points spread too far for its cells), a scipy KD-tree, torch-cluster and a brute-force reference
+for tests. "Closer than" is strict (d < r) in float32, as in torch-cluster.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import torch
+from numba import njit
 from scipy.spatial import cKDTree
 
-BACKENDS = ("kdtree", "torch_cluster", "brute_force")
+from dpi.sim.kernels import neighbors
+
+BACKENDS = ("grid", "kdtree", "torch_cluster", "brute_force")
+DEFAULT_BACKEND = "grid"
 
 
-def radius_pairs(points: np.ndarray | torch.Tensor, radius: float, backend: str = "kdtree") -> torch.Tensor:
+def radius_pairs(points: np.ndarray | torch.Tensor, radius: float, backend: str = DEFAULT_BACKEND) -> torch.Tensor:
     """All ordered pairs within `radius`, self-pairs included, sorted by (receiver, sender).
 
     Shapes: points (N, 3) -> (2, E) long, row 0 the sender j, row 1 the receiver i.
@@ -21,7 +28,10 @@ def radius_pairs(points: np.ndarray | torch.Tensor, radius: float, backend: str 
     if backend not in BACKENDS:
         raise ValueError(f"neighbor backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
     points = torch.as_tensor(points, dtype=torch.float32)
-    if backend == "kdtree":
+    if backend == "grid" and _fits_grid(points, radius):
+        receiver, sender = _grid_pairs(points.numpy(), radius)
+        return torch.stack([sender, receiver])  # sorted already
+    if backend in ("grid", "kdtree"):
         receiver, sender = _kdtree_pairs(points.numpy(), radius)
     elif backend == "torch_cluster":
         receiver, sender = _torch_cluster_pairs(points, radius)
@@ -31,14 +41,64 @@ def radius_pairs(points: np.ndarray | torch.Tensor, radius: float, backend: str 
     return torch.stack([sender[order], receiver[order]])
 
 
+def _fits_grid(points: torch.Tensor, radius: float) -> bool:
+    """Whether the cell keys fit in int64 (a diverged rollout's positions may reach 1e19)."""
+    if points.shape[0] == 0:
+        return True
+    span = float((points.amax(0) - points.amin(0)).max())
+    return math.isfinite(span) and span < radius * 1e5
+
+
+def _grid_pairs(points: np.ndarray, radius: float) -> tuple[torch.Tensor, torch.Tensor]:
+    # The grid tests distances in float64: a slightly larger radius there, then the exact float32 test.
+    start, sender = neighbors(points.astype(np.float64), radius * (1 + 1e-5))
+    receiver, sender = _sorted_rows(points, start, sender, np.float32(radius) ** 2)
+    return torch.from_numpy(receiver), torch.from_numpy(sender)
+
+
+@njit(cache=True)
+def _sorted_rows(points, start, sender, r2):
+    """Each receiver's senders closer than sqrt(r2) in float32, itself included, in ascending order.
+
+    Shapes: points (N, 3) float32; start (N + 1,), sender (K,) a CSR list without self-pairs
+    -> receiver, sender (E,), sorted by (receiver, sender)."""
+    n = points.shape[0]
+    out_receiver = np.empty(sender.shape[0] + n, np.int64)
+    out_sender = np.empty(sender.shape[0] + n, np.int64)
+    m = 0
+    for i in range(n):
+        first = m
+        for k in range(start[i], start[i + 1] + 1):
+            j = sender[k] if k < start[i + 1] else i
+            d0 = points[i, 0] - points[j, 0]
+            d1 = points[i, 1] - points[j, 1]
+            d2 = points[i, 2] - points[j, 2]
+            if d0 * d0 + d1 * d1 + d2 * d2 < r2 or j == i:
+                slot = m  # insertion sort: a row holds tens of senders
+                while slot > first and out_sender[slot - 1] > j:
+                    out_sender[slot] = out_sender[slot - 1]
+                    slot -= 1
+                out_sender[slot] = j
+                out_receiver[m] = i
+                m += 1
+    return out_receiver[:m], out_sender[:m]
+
+
+def _closer_in_float32(
+    points: np.ndarray, receiver: np.ndarray, sender: np.ndarray, radius: float
+) -> tuple[np.ndarray, np.ndarray]:
+    gaps = points[receiver] - points[sender]
+    closer = (gaps * gaps).sum(1) < np.float32(radius) ** 2
+    return receiver[closer], sender[closer]
+
+
 def _kdtree_pairs(points: np.ndarray, radius: float) -> tuple[torch.Tensor, torch.Tensor]:
     pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
     # query_pairs keeps d <= r; keep d < r in float32 to match torch-cluster exactly.
-    gaps = points[pairs[:, 0]] - points[pairs[:, 1]]
-    pairs = pairs[(gaps * gaps).sum(1) < np.float32(radius) ** 2]
+    first, second = _closer_in_float32(points, pairs[:, 0], pairs[:, 1], radius)
     own = np.arange(points.shape[0])
-    receiver = np.concatenate([pairs[:, 0], pairs[:, 1], own])
-    sender = np.concatenate([pairs[:, 1], pairs[:, 0], own])
+    receiver = np.concatenate([first, second, own])
+    sender = np.concatenate([second, first, own])
     return torch.from_numpy(receiver).long(), torch.from_numpy(sender).long()
 
 

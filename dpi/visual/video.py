@@ -74,7 +74,7 @@ class RolloutView:
 
 def predicted_view(model: torch.nn.Module, rollout: Rollout, title: str) -> RolloutView:
     """The model's open-loop rollout of `rollout` beside the truth."""
-    builder = GraphBuilder(model.scene, "kdtree", **model.graph_settings)
+    builder = GraphBuilder(model.scene, **model.graph_settings)
     return RolloutView(title, rollout, rollout_model(model, builder, rollout, model.scene.dt).positions)
 
 
