@@ -14,8 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from torch_geometric.data import Batch, Data
+from torch_geometric.data import Data
 
+from dpi.graph.batched import StructureBatch, build_batch
 from dpi.graph.builder import GraphBuilder, RolloutStructure
 from dpi.io.rollouts import Rollout
 from dpi.model.motion import next_positions
@@ -107,9 +108,8 @@ def rollout_models(
     timer: StepTimer | None = None,
 ) -> list[RolloutPrediction]:
     """`rollout_model` of many rollouts advanced together: each step's graphs of all rollouts still
-    running form one batch, so the model runs once per step for all of them (one call instead of one
-    per rollout: control's candidates; on the CPU models it gains no time, docs/results.md). `timer`
-    counts a step of each rollout as a step.
+    running form one batch (built together: dpi.graph.batched), so the model runs once per step for
+    all of them (docs/speed.md). `timer` counts a step of each rollout as a step.
     """
     was_training = model.training
     model.eval()
@@ -117,13 +117,19 @@ def rollout_models(
     h = builder.scene.history
     where = list(where) if where is not None else [f"rollout {i}" for i in range(len(rollouts))]
     runs = [_RolloutRun.start(builder, rollout, label, dt) for rollout, label in zip(rollouts, where)]
+    together: tuple[list[int], StructureBatch, torch.Tensor] | None = None
     for t in range(h, max(r.rollout.num_frames for r in runs) - 1):
         active = [run for run in runs if not run.stopped and t < run.rollout.num_frames - 1]
         if not active:
             break
         started = time.perf_counter()
-        graphs = [builder.graph(run.structure, run.state, params=run.params) for run in active]
-        graph = graphs[0] if len(graphs) == 1 else Batch.from_data_list(graphs)
+        if len(active) == 1:
+            graph = builder.graph(active[0].structure, active[0].state, params=active[0].params)
+        else:
+            if together is None or together[0] != [id(run) for run in active]:  # changes only as runs end
+                structures = StructureBatch.of([run.structure for run in active])
+                together = ([id(run) for run in active], structures, torch.cat([run.params for run in active]))
+            graph = build_batch(builder, together[1], [run.state for run in active], together[2])
         built = time.perf_counter()
         actual, rest = predict_positions(model, graph, like=active[0].state.positions)
         counts = [run.structure.num_particles for run in active]

@@ -1,4 +1,5 @@
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -9,11 +10,14 @@ from datamodules.rollouts import RolloutSamples
 from dpi.clustering import kmeans
 from dpi.errors import ConfigError
 from dpi.graph import NodeType, RelationType
+from dpi.graph.batched import StructureBatch, build_batch
 from dpi.graph.builder import GraphBuilder, RootMeans
 from dpi.graph.neighbors import BACKENDS, radius_pairs
 from dpi.graph.shapes import box_surface_distance, box_surface_offsets
 from dpi.io.rollouts import RolloutFile, RolloutSet
+from dpi.rollout import rollout_statics
 from dpi.scene import Scene
+from dpi.state import read_states
 from tests.helpers import ENVS, compose_config
 
 
@@ -208,3 +212,28 @@ def test_a_batch_of_three_equals_the_three_graphs(env, simulated_data):
         offset += graph.num_nodes
         objects += graph.num_objects
     assert batch.num_nodes == offset
+
+
+@pytest.mark.parametrize("env", ENVS)
+@pytest.mark.parametrize("backend", ["grid", "kdtree"])  # kdtree: built one by one and collated
+def test_graphs_built_together_equal_the_collated_graphs(env, backend, simulated_data):
+    scene = scene_of(env)
+    builder = GraphBuilder(scene, backend)
+    with RolloutFile(simulated_data / env / "valid.h5") as f:
+        rollouts = [f.rollout(i) for i in range(len(f))]
+    rollouts = [*rollouts, rollouts[0]]  # one twice: same structure, another state
+    structures = [rollout_statics(builder, r, "test")[0] for r in rollouts]
+    params = torch.cat([rollout_statics(builder, r, "test")[1] for r in rollouts])
+    together = StructureBatch.of(structures)
+    for offset, spread in ((0, 1.0), (5, 1.0), (5, 1e4), (5, 1e19)):
+        frames = [min(scene.history + offset + 2 * i, r.num_frames - 2) for i, r in enumerate(rollouts)]
+        states = [read_states(r, t, scene.history, scene.dt, scene.has_plastic)[0] for r, t in zip(rollouts, frames)]
+        # a diverging rollout: over too many cells to share the grid (1e4), or for any grid (1e19)
+        states[1] = replace(states[1], positions=states[1].positions * spread)
+        graphs = [builder.graph(x, s, params=params[c : c + 1]) for c, (x, s) in enumerate(zip(structures, states))]
+        want = Batch.from_data_list(graphs)
+        got = build_batch(builder, together, states, params)
+        assert isinstance(got, Batch) == (backend != "grid")  # built together, or one by one
+        for key in want.keys():
+            if torch.is_tensor(want[key]):
+                assert torch.equal(getattr(got, key), want[key]), key

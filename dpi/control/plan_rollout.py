@@ -8,8 +8,8 @@ from __future__ import annotations
 from dataclasses import replace
 
 import torch
-from torch_geometric.data import Batch
 
+from dpi.graph.batched import StructureBatch, build_batch
 from dpi.graph.builder import GraphBuilder, RolloutStructure
 from dpi.io.rollouts import derive_velocities
 from dpi.rollout import predict_positions
@@ -68,9 +68,12 @@ def rollout_plans(
     ]
     n = structure.num_particles
     actual = positions.expand(count, -1, -1)
+    together = StructureBatch.of([structure] * count)
     for k in range(steps):
-        graphs = [builder.graph(structure, state, params=params[c : c + 1]) for c, state in enumerate(states)]
-        graph = graphs[0] if count == 1 else Batch.from_data_list(graphs)
+        if count == 1:
+            graph = builder.graph(structure, states[0], params=params)
+        else:
+            graph = build_batch(builder, together, states, params)
         actual, rest_next = predict_positions(model, graph, like=positions)
         actual = actual.reshape(count, n, 3)
         rest_next = rest_next.reshape(count, n, 3) if rest_next is not None else [None] * count

@@ -221,14 +221,14 @@ class GraphBuilder:
             data.rest_pos = self._nodes(structure, state.rest_positions, state.shape_positions)
             data.rest_vel = self._nodes(structure, state.rest_velocities, state.shape_velocities)
         if s:
-            data.quat = self._shape_rows(structure, state.shape_quats)
-            data.half_extents = self._shape_rows(structure, structure.half_extents)
+            data.quat = shape_rows(structure, state.shape_quats)
+            data.half_extents = shape_rows(structure, structure.half_extents)
         if target is not None:
             data.target_pos = self._nodes(structure, target.positions, target.shape_positions)
             if target.rest_positions is not None:
                 data.target_rest_pos = self._nodes(structure, target.rest_positions, target.shape_positions)
             if s:
-                data.target_quat = self._shape_rows(structure, target.shape_quats)
+                data.target_quat = shape_rows(structure, target.shape_quats)
         return data
 
     def physical_params(self, attrs: dict, where: str = "rollout") -> torch.Tensor:
@@ -244,16 +244,17 @@ class GraphBuilder:
     def _nodes(structure: RolloutStructure, particle_values: torch.Tensor, shape_values: torch.Tensor) -> torch.Tensor:
         """Stack particle, shape and root rows (roots: the mean of their particles)."""
         roots = structure.root_means(particle_values)
-        return torch.cat([_real(particle_values), shape_values.to(roots.dtype), roots])
-
-    @staticmethod
-    def _shape_rows(structure: RolloutStructure, shape_values: torch.Tensor) -> torch.Tensor:
-        rows = torch.zeros(structure.num_nodes, shape_values.shape[-1], dtype=_real(shape_values).dtype)
-        rows[structure.num_particles : structure.num_particles + structure.num_shapes] = shape_values
-        return rows
+        return torch.cat([as_real(particle_values), shape_values.to(roots.dtype), roots])
 
 
-def _real(values: torch.Tensor) -> torch.Tensor:
+def shape_rows(structure: RolloutStructure, shape_values: torch.Tensor) -> torch.Tensor:
+    """Shape rows (S, D) placed at the shapes' nodes, zero elsewhere. Shapes: -> (num_nodes, D)."""
+    rows = torch.zeros(structure.num_nodes, shape_values.shape[-1], dtype=as_real(shape_values).dtype)
+    rows[structure.num_particles : structure.num_particles + structure.num_shapes] = shape_values
+    return rows
+
+
+def as_real(values: torch.Tensor) -> torch.Tensor:
     """Float32, or float64 where given (gradient checks run in float64)."""
     return values if values.dtype == torch.float64 else values.float()
 
@@ -278,7 +279,7 @@ class RootMeans:
         return cls(members, root, torch.bincount(root, minlength=num_roots).clamp_min(1))
 
     def __call__(self, values: torch.Tensor) -> torch.Tensor:
-        values = _real(values)
+        values = as_real(values)
         out = values.new_zeros((len(self.counts), *values.shape[1:]))
         out.index_add_(0, self.root, values.index_select(0, self.members))
         return out / self.counts.view(-1, *([1] * (values.dim() - 1)))

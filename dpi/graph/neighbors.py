@@ -14,7 +14,7 @@ import torch
 from numba import njit
 from scipy.spatial import cKDTree
 
-from dpi.sim.kernels import neighbors
+from dpi.sim.kernels import REACH, neighbors
 
 BACKENDS = ("grid", "kdtree", "torch_cluster", "brute_force")
 DEFAULT_BACKEND = "grid"
@@ -42,11 +42,14 @@ def radius_pairs(points: np.ndarray | torch.Tensor, radius: float, backend: str 
 
 
 def _fits_grid(points: torch.Tensor, radius: float) -> bool:
-    """Whether the cell keys fit in int64 (a diverged rollout's positions may reach 1e19)."""
+    """Whether the grid's cell numbers and keys fit in int64 (a diverged rollout's positions may
+    reach 1e19; points far apart only make the grid sparse)."""
     if points.shape[0] == 0:
         return True
-    span = float((points.amax(0) - points.amin(0)).max())
-    return math.isfinite(span) and span < radius * 1e5
+    low, high = points.amin(0).double(), points.amax(0).double()
+    cells = (high - low) * (REACH / radius) + 2 * REACH + 1  # per axis, with the grid's padding
+    farthest = float(torch.maximum(low.abs(), high.abs()).max()) * REACH / radius
+    return math.isfinite(farthest) and farthest < 2**60 and float(cells.prod()) < 2**60
 
 
 def _grid_pairs(points: np.ndarray, radius: float) -> tuple[torch.Tensor, torch.Tensor]:
@@ -54,6 +57,20 @@ def _grid_pairs(points: np.ndarray, radius: float) -> tuple[torch.Tensor, torch.
     start, sender = neighbors(points.astype(np.float64), radius * (1 + 1e-5))
     receiver, sender = _sorted_rows(points, start, sender, np.float32(radius) ** 2)
     return torch.from_numpy(receiver), torch.from_numpy(sender)
+
+
+def grid_pairs(points: torch.Tensor, apart: torch.Tensor, radius: float) -> torch.Tensor | None:
+    """`radius_pairs` of several point sets at once (the grid backend): the grid searches `apart`,
+    the sets moved away from each other in float64, and keeps the pairs closer than `radius` in the
+    float32 `points`; None where `apart` spreads too far for the grid.
+
+    Shapes: points (N, 3) float32, apart (N, 3) float64 -> (2, E) sender, receiver.
+    """
+    if not _fits_grid(apart, radius):
+        return None
+    start, sender = neighbors(apart.numpy(), radius * (1 + 1e-5))
+    receiver, sender = _sorted_rows(points.contiguous().numpy(), start, sender, np.float32(radius) ** 2)
+    return torch.stack([torch.from_numpy(sender), torch.from_numpy(receiver)])
 
 
 @njit(cache=True)

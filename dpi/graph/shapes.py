@@ -8,9 +8,11 @@ import torch
 def quat_to_matrix(quats: torch.Tensor) -> torch.Tensor:
     """Rotation matrices of quaternions, normalised here (a zero one gives the identity).
 
-    Shapes: (S, 4) (x, y, z, w) -> (S, 3, 3)."""
-    q = quats / quats.norm(dim=-1, keepdim=True).clamp_min(1e-12)
-    x, y, z, w = q.unbind(-1)
+    Shapes: (..., 4) (x, y, z, w) -> (..., 3, 3)."""
+    x, y, z, w = quats.unbind(-1)
+    # the norm written out: each matrix the same whatever the batch around it
+    norm = (x * x + y * y + z * z + w * w).clamp_min(1e-24).sqrt()  # clamped first: finite gradients at 0
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
     return torch.stack(
         [
             1 - 2 * (y * y + z * z),
@@ -24,7 +26,7 @@ def quat_to_matrix(quats: torch.Tensor) -> torch.Tensor:
             1 - 2 * (x * x + y * y),
         ],
         -1,
-    ).reshape(*q.shape[:-1], 3, 3)
+    ).reshape(*quats.shape[:-1], 3, 3)
 
 
 def box_surface_distance(
@@ -34,11 +36,26 @@ def box_surface_distance(
 
     Shapes: points (N, 3), centres (S, 3), quats (S, 4), half_extents (S, 3) -> (N, S).
     """
-    rotation = quat_to_matrix(quats)  # (S, 3, 3)
-    local = torch.einsum("sji,nsj->nsi", rotation, points[:, None] - centres[None])  # R^T (p - c)
-    excess = local.abs() - half_extents[None]  # (N, S, 3)
-    outside = excess.clamp_min(0).norm(dim=-1)
-    inside = excess.max(dim=-1).values.clamp_max(0)
+    return rotated_box_distance(points, centres, quat_to_matrix(quats), half_extents)
+
+
+def rotated_box_distance(
+    points: torch.Tensor, centres: torch.Tensor, rotation: torch.Tensor, half_extents: torch.Tensor
+) -> torch.Tensor:
+    """`box_surface_distance` from rotation matrices, the boxes the same for every point or each
+    point's own (graphs built together). Every value is the same either way: products and sums are
+    written out instead of reduced.
+
+    Shapes: points (N, 3); centres, half_extents (S, 3) or (N, S, 3); rotation (S, 3, 3) or
+    (N, S, 3, 3) -> (N, S).
+    """
+    gap = points[:, None] - centres  # (N, S, 3)
+    rows = rotation[..., 0, :], rotation[..., 1, :], rotation[..., 2, :]
+    local = gap[..., :1] * rows[0] + gap[..., 1:2] * rows[1] + gap[..., 2:] * rows[2]
+    excess = local.abs() - half_extents  # (N, S, 3): R^T (p - c) against the half extents
+    e = excess.clamp_min(0)
+    outside = (e[..., 0] * e[..., 0] + e[..., 1] * e[..., 1] + e[..., 2] * e[..., 2]).sqrt()
+    inside = torch.maximum(torch.maximum(excess[..., 0], excess[..., 1]), excess[..., 2]).clamp_max(0)
     return outside + inside
 
 

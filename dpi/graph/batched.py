@@ -1,0 +1,248 @@
+"""Graphs of many rollouts built as one batch: what `Batch.from_data_list` of their graphs gives, made
+with a fixed number of tensor operations instead of one builder call per rollout (control's 20
+candidates, rollouts advanced together). Node and relation order are those of `Batch.from_data_list`,
+so a model computes the same numbers from either.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import torch
+from torch_geometric.data import Batch
+
+from dpi.graph.builder import GraphBuilder, RolloutStructure, RootMeans, as_real, shape_rows
+from dpi.graph.data import ParticleGraph, RelationType
+from dpi.graph.neighbors import grid_pairs, radius_pairs
+from dpi.graph.shapes import quat_to_matrix, rotated_box_distance
+from dpi.sim.kernels import REACH
+from dpi.state import FrameState
+
+
+def _ranges(starts: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+    """starts[0] .. starts[0] + lengths[0] - 1, then the next range, ... Shapes: (K,), (K,) -> (sum,)."""
+    first = torch.cumsum(lengths, 0) - lengths
+    return torch.repeat_interleave(starts - first, lengths) + torch.arange(int(lengths.sum()))
+
+
+@dataclass
+class StructureBatch:
+    """The structures of K rollouts whose graphs are built together, in the batch's numbering.
+
+    Shapes: P particles and R roots of all rollouts, S shapes each, n nodes in all; node order per
+    rollout [particles | shapes | roots], rollout after rollout.
+    """
+
+    structures: list[RolloutStructure]
+    particle_graph: torch.Tensor  # (P,) the rollout of each particle
+    particle_ptr: torch.Tensor  # (K + 1,) first particle of each rollout
+    particle_node: torch.Tensor  # (P,) its node in the batch
+    shape_node: torch.Tensor  # (K * S,)
+    node_source: torch.Tensor  # (n,) the row of [particles | shapes | roots], rollout-major, of each node
+    instance: torch.Tensor  # (P,) objects numbered over the batch
+    rigid_object: torch.Tensor  # (K * objects,) bool
+    root_means: RootMeans  # over the batch's particles and roots
+    labels: dict[str, torch.Tensor]  # node_type, kind, material, object_index, batch: (n,) long
+    ptr: torch.Tensor  # (K + 1,) first node of each graph
+    num_objects: torch.Tensor  # (K,) objects and shapes of each graph (ParticleGraph.__inc__)
+    root_index: torch.Tensor  # (2, E_root) in the batch's numbering
+    root_type: torch.Tensor  # (E_root,) long
+    root_counts: torch.Tensor  # (K,) root relations per rollout
+    extents: torch.Tensor  # (K, S, 3) the shapes' half extents
+    any_rigid: bool
+    half_extents: torch.Tensor | None  # (n, 3), zero off shapes
+
+    @classmethod
+    def of(cls, structures: Sequence[RolloutStructure]) -> StructureBatch:
+        structures = list(structures)
+        k, s = len(structures), structures[0].num_shapes
+        particles = torch.tensor([x.num_particles for x in structures])
+        roots = torch.tensor([x.num_roots for x in structures])
+        nodes = torch.tensor([x.num_nodes for x in structures])
+        ptr = torch.cat([torch.zeros(1, dtype=torch.long), torch.cumsum(nodes, 0)])
+        # each node's row in [all particles | all shapes | all roots]
+        first_particle = torch.cumsum(particles, 0) - particles
+        first_root = torch.cumsum(roots, 0) - roots
+        first_shape_row = int(particles.sum()) + s * torch.arange(k)
+        first_root_row = int(particles.sum()) + k * s + first_root
+        starts = torch.stack([first_particle, first_shape_row, first_root_row], 1).flatten()
+        node_source = _ranges(starts, torch.stack([particles, torch.full((k,), s), roots], 1).flatten())
+        node_of_row = torch.empty_like(node_source)
+        node_of_row[node_source] = torch.arange(len(node_source))
+        particle_graph = torch.repeat_interleave(torch.arange(k), particles)
+        objects = len(structures[0].rigid_object)
+        labels = {key: torch.cat([x.node_labels[key] for x in structures]) for key in structures[0].node_labels}
+        object_counts = torch.full((k,), objects + s)
+        labels["object_index"] += torch.repeat_interleave(torch.cumsum(object_counts, 0) - object_counts, nodes)
+        labels["batch"] = torch.repeat_interleave(torch.arange(k), nodes)
+        root_of = torch.cat(
+            [torch.where(x.root_of >= 0, x.root_of + first, x.root_of) for x, first in zip(structures, first_root)]
+        )
+        return cls(
+            structures=structures,
+            particle_graph=particle_graph,
+            particle_ptr=torch.cat([torch.zeros(1, dtype=torch.long), torch.cumsum(particles, 0)]),
+            particle_node=node_of_row[: int(particles.sum())],
+            shape_node=node_of_row[int(particles.sum()) : int(particles.sum()) + k * s],
+            node_source=node_source,
+            instance=torch.cat([x.instance for x in structures]) + objects * particle_graph,
+            rigid_object=torch.cat([x.rigid_object for x in structures]),
+            root_means=RootMeans.of(root_of, int(roots.sum())),
+            labels=labels,
+            ptr=ptr,
+            num_objects=object_counts,
+            root_index=torch.cat([x.root_index + first for x, first in zip(structures, ptr[:-1])], 1),
+            root_type=torch.cat([x.root_type for x in structures]),
+            root_counts=torch.tensor([x.root_index.shape[1] for x in structures]),
+            extents=torch.stack([x.half_extents for x in structures]),
+            any_rigid=bool(torch.cat([x.rigid_object for x in structures]).any()),
+            half_extents=torch.cat([shape_rows(x, x.half_extents) for x in structures]) if s else None,
+        )
+
+    @property
+    def num_graphs(self) -> int:
+        return len(self.structures)
+
+    @property
+    def num_shapes(self) -> int:
+        return self.structures[0].num_shapes
+
+    def nodes(self, particle_values: torch.Tensor, shape_values: torch.Tensor) -> torch.Tensor:
+        """Per-node rows from the batch's particle rows (P, ...) and shape rows (K * S, ...), roots the
+        mean of their particles, as `GraphBuilder._nodes` of each rollout stacked."""
+        roots = self.root_means(particle_values)
+        rows = torch.cat([as_real(particle_values), shape_values.to(roots.dtype), roots])
+        return rows.index_select(0, self.node_source)
+
+
+def build_batch(
+    builder: GraphBuilder, batch: StructureBatch, states: Sequence[FrameState], params: torch.Tensor
+) -> ParticleGraph:
+    """The graphs of K states (state c of rollout c of `batch`) as one batch.
+
+    Equal to `Batch.from_data_list([builder.graph(structure_c, state_c, params=params[c:c+1])])` in
+    every tensor the model reads; built per rollout and collated where the batched path does not apply
+    (relations other than `radius`, a backend other than `grid`, positions too far apart for the grid).
+
+    Shapes: params (K, P).
+    """
+    positions = torch.cat([s.positions for s in states])
+    pairs = _batch_pairs(builder, batch, positions)
+    if pairs is None:
+        graphs = [
+            builder.graph(x, s, params=params[c : c + 1]) for c, (x, s) in enumerate(zip(batch.structures, states))
+        ]
+        return Batch.from_data_list(graphs)
+    s = batch.num_shapes
+    shape_positions = torch.cat([x.shape_positions for x in states])
+    edge_index, relation_type = _batch_relations(builder, batch, pairs, positions, shape_positions, states)
+    graph = ParticleGraph(
+        edge_index=edge_index,
+        relation_type=relation_type,
+        **batch.labels,
+        ptr=batch.ptr,
+        num_objects=batch.num_objects,
+        num_nodes=len(batch.node_source),
+        pos=batch.nodes(positions, shape_positions),
+        vel=batch.nodes(torch.cat([x.velocities for x in states]), torch.cat([x.shape_velocities for x in states])),
+        params=params,
+    )
+    if states[0].rest_positions is not None:
+        graph.rest_pos = batch.nodes(torch.cat([x.rest_positions for x in states]), shape_positions)
+        graph.rest_vel = batch.nodes(
+            torch.cat([x.rest_velocities for x in states]), torch.cat([x.shape_velocities for x in states])
+        )
+    if s:
+        quats = torch.cat([as_real(x.shape_quats) for x in states])
+        graph.quat = quats.new_zeros(len(batch.node_source), quats.shape[1]).index_copy(0, batch.shape_node, quats)
+        graph.half_extents = batch.half_extents
+    return graph
+
+
+def _batch_pairs(builder: GraphBuilder, batch: StructureBatch, positions: torch.Tensor) -> torch.Tensor | None:
+    """Radius pairs of every rollout, in the batch's particle numbering, sorted by (receiver, sender);
+    None where the batched path does not apply. One grid search for all (each rollout moved to its own
+    stretch of x in float64, so no pair joins two); a rollout spread over too many cells for a dense
+    grid (one that diverges) is searched alone, as it would make every lookup of the shared grid slow.
+
+    Shapes: positions (P, 3) -> (2, E) sender, receiver.
+    """
+    if builder.relations_mode != "radius" or builder.neighbor_backend != "grid":
+        return None
+    radius = builder.scene.neighbor_radius
+    points = positions.detach().float()
+    graph_of, ptr = batch.particle_graph, batch.particle_ptr
+    index = graph_of[:, None].expand(-1, 3)
+    low = points.new_zeros(batch.num_graphs, 3).scatter_reduce_(0, index, points, "amin", include_self=False)
+    high = points.new_zeros(batch.num_graphs, 3).scatter_reduce_(0, index, points, "amax", include_self=False)
+    cells = ((high - low).double() * (REACH / radius) + 2 * REACH + 1).prod(1)
+    shared = cells <= 64 * (ptr[1:] - ptr[:-1]) + 32768  # False where not finite too
+    width = torch.where(shared, (high - low)[:, 0].double() + 4 * radius, 0.0)
+    apart = points.double() - low.double().index_select(0, graph_of)
+    apart[:, 0] += (torch.cumsum(width, 0) - width).index_select(0, graph_of)
+    if bool(shared.all()):
+        return grid_pairs(points, apart, radius)
+    rows = torch.nonzero(shared.index_select(0, graph_of)).flatten()
+    found = grid_pairs(points[rows], apart[rows], radius)
+    if found is None:
+        return None
+    alone = [radius_pairs(points[ptr[c] : ptr[c + 1]], radius) + ptr[c] for c in torch.nonzero(~shared).flatten()]
+    pairs = torch.cat([rows[found], *alone], 1)
+    return pairs[:, torch.argsort(graph_of.index_select(0, pairs[1]), stable=True)]
+
+
+def _batch_relations(
+    builder: GraphBuilder,
+    batch: StructureBatch,
+    pairs: torch.Tensor,
+    positions: torch.Tensor,
+    shape_positions: torch.Tensor,
+    states: Sequence[FrameState],
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """`GraphBuilder.relations` of every rollout, in the batch's node numbering and in the order of
+    their collated graphs: per rollout its particle, contact and root relations. Shapes: -> (2, E), (E,)."""
+    k = batch.num_graphs
+    if batch.any_rigid:  # relations inside a rigid object carry nothing (GraphBuilder.relations)
+        sender_obj, receiver_obj = batch.instance.index_select(0, pairs[0]), batch.instance.index_select(0, pairs[1])
+        pairs = pairs[:, ~((sender_obj == receiver_obj) & batch.rigid_object.index_select(0, receiver_obj))]
+    leaf_counts = torch.bincount(batch.particle_graph.index_select(0, pairs[1]), minlength=k)
+    leaf = batch.particle_node.index_select(0, pairs.flatten()).view(2, -1)
+    contact, contact_counts = _batch_contacts(builder, batch, positions, shape_positions, states)
+    types = [
+        torch.full((leaf.shape[1],), RelationType.PARTICLE_PARTICLE, dtype=torch.long),
+        torch.full((contact.shape[1],), RelationType.SHAPE_PARTICLE, dtype=torch.long),
+        batch.root_type,
+    ]
+    counts = torch.stack([leaf_counts, contact_counts, batch.root_counts], 1)  # (K, 3): rollout-major
+    part_start = torch.tensor([0, leaf.shape[1], leaf.shape[1] + contact.shape[1]])
+    within_part = torch.cumsum(counts, 0) - counts  # where each rollout's block starts in its part
+    order = _ranges((part_start + within_part).flatten(), counts.flatten())
+    edge_index = torch.cat([leaf, contact, batch.root_index], 1).index_select(1, order)
+    return edge_index, torch.cat(types).index_select(0, order)
+
+
+def _batch_contacts(
+    builder: GraphBuilder,
+    batch: StructureBatch,
+    positions: torch.Tensor,
+    shape_positions: torch.Tensor,
+    states: Sequence[FrameState],
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Shape-particle relations of every rollout (`contact_pairs`), per rollout by shape then particle,
+    and how many each rollout has. Shapes: -> (2, C) sender shape node, receiver particle node; (K,)."""
+    k, s = batch.num_graphs, batch.num_shapes
+    if not s:
+        return torch.zeros(2, 0, dtype=torch.long), torch.zeros(k, dtype=torch.long)
+    graph_of = batch.particle_graph
+    rotation = quat_to_matrix(torch.stack([x.shape_quats.detach() for x in states]))  # (K, S, 3, 3)
+    centres = shape_positions.detach().view(k, s, 3)
+    near = rotated_box_distance(positions.detach(), centres[graph_of], rotation[graph_of], batch.extents[graph_of])
+    shape, particle = torch.nonzero(near.T < builder.scene.contact_radius, as_tuple=True)
+    graph = graph_of.index_select(0, particle)
+    order = torch.argsort(graph, stable=True)  # per rollout, by shape then particle
+    shape, particle, graph = shape[order], particle[order], graph[order]
+    contact = torch.stack(
+        [batch.shape_node.index_select(0, graph * s + shape), batch.particle_node.index_select(0, particle)]
+    )
+    return contact, torch.bincount(graph, minlength=k)
