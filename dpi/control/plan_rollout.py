@@ -68,7 +68,7 @@ def rollout_plans(
     ]
     n = structure.num_particles
     actual = positions.expand(count, -1, -1)
-    together = StructureBatch.of([structure] * count)
+    together = StructureBatch.of([structure] * count) if count > 1 else None
     for k in range(steps):
         if count == 1:
             graph = builder.graph(structure, states[0], params=params)

@@ -12,12 +12,17 @@ from dataclasses import dataclass
 import torch
 from torch_geometric.data import Batch
 
-from dpi.graph.builder import GraphBuilder, RolloutStructure, RootMeans, as_real, shape_rows
+from dpi.graph.builder import GraphBuilder, RolloutStructure, RootMeans, as_real, outside_rigid, shape_rows
 from dpi.graph.data import ParticleGraph, RelationType
-from dpi.graph.neighbors import grid_pairs, radius_pairs
+from dpi.graph.neighbors import grid_cells, grid_pairs, radius_pairs
 from dpi.graph.shapes import quat_to_matrix, rotated_box_distance
-from dpi.sim.kernels import REACH
+from dpi.sim.kernels import TABLE_CELLS_MIN, TABLE_CELLS_PER_PARTICLE
 from dpi.state import FrameState
+
+
+def _offsets(counts: torch.Tensor) -> torch.Tensor:
+    """0, then the running sums of `counts`. Shapes: (K,) -> (K + 1,)."""
+    return torch.cat([torch.zeros(1, dtype=torch.long), torch.cumsum(counts, 0)])
 
 
 def _ranges(starts: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
@@ -50,7 +55,6 @@ class StructureBatch:
     root_type: torch.Tensor  # (E_root,) long
     root_counts: torch.Tensor  # (K,) root relations per rollout
     extents: torch.Tensor  # (K, S, 3) the shapes' half extents
-    any_rigid: bool
     half_extents: torch.Tensor | None  # (n, 3), zero off shapes
 
     @classmethod
@@ -60,13 +64,11 @@ class StructureBatch:
         particles = torch.tensor([x.num_particles for x in structures])
         roots = torch.tensor([x.num_roots for x in structures])
         nodes = torch.tensor([x.num_nodes for x in structures])
-        ptr = torch.cat([torch.zeros(1, dtype=torch.long), torch.cumsum(nodes, 0)])
+        ptr, particle_ptr = _offsets(nodes), _offsets(particles)
+        total = int(particle_ptr[-1])
         # each node's row in [all particles | all shapes | all roots]
-        first_particle = torch.cumsum(particles, 0) - particles
-        first_root = torch.cumsum(roots, 0) - roots
-        first_shape_row = int(particles.sum()) + s * torch.arange(k)
-        first_root_row = int(particles.sum()) + k * s + first_root
-        starts = torch.stack([first_particle, first_shape_row, first_root_row], 1).flatten()
+        first_root = _offsets(roots)[:-1]
+        starts = torch.stack([particle_ptr[:-1], total + s * torch.arange(k), total + k * s + first_root], 1).flatten()
         node_source = _ranges(starts, torch.stack([particles, torch.full((k,), s), roots], 1).flatten())
         node_of_row = torch.empty_like(node_source)
         node_of_row[node_source] = torch.arange(len(node_source))
@@ -74,7 +76,7 @@ class StructureBatch:
         objects = len(structures[0].rigid_object)
         labels = {key: torch.cat([x.node_labels[key] for x in structures]) for key in structures[0].node_labels}
         object_counts = torch.full((k,), objects + s)
-        labels["object_index"] += torch.repeat_interleave(torch.cumsum(object_counts, 0) - object_counts, nodes)
+        labels["object_index"] += torch.repeat_interleave(_offsets(object_counts)[:-1], nodes)
         labels["batch"] = torch.repeat_interleave(torch.arange(k), nodes)
         root_of = torch.cat(
             [torch.where(x.root_of >= 0, x.root_of + first, x.root_of) for x, first in zip(structures, first_root)]
@@ -82,9 +84,9 @@ class StructureBatch:
         return cls(
             structures=structures,
             particle_graph=particle_graph,
-            particle_ptr=torch.cat([torch.zeros(1, dtype=torch.long), torch.cumsum(particles, 0)]),
-            particle_node=node_of_row[: int(particles.sum())],
-            shape_node=node_of_row[int(particles.sum()) : int(particles.sum()) + k * s],
+            particle_ptr=particle_ptr,
+            particle_node=node_of_row[:total],
+            shape_node=node_of_row[total : total + k * s],
             node_source=node_source,
             instance=torch.cat([x.instance for x in structures]) + objects * particle_graph,
             rigid_object=torch.cat([x.rigid_object for x in structures]),
@@ -96,7 +98,6 @@ class StructureBatch:
             root_type=torch.cat([x.root_type for x in structures]),
             root_counts=torch.tensor([x.root_index.shape[1] for x in structures]),
             extents=torch.stack([x.half_extents for x in structures]),
-            any_rigid=bool(torch.cat([x.rigid_object for x in structures]).any()),
             half_extents=torch.cat([shape_rows(x, x.half_extents) for x in structures]) if s else None,
         )
 
@@ -136,6 +137,7 @@ def build_batch(
         return Batch.from_data_list(graphs)
     s = batch.num_shapes
     shape_positions = torch.cat([x.shape_positions for x in states])
+    shape_velocities = torch.cat([x.shape_velocities for x in states])
     edge_index, relation_type = _batch_relations(builder, batch, pairs, positions, shape_positions, states)
     graph = ParticleGraph(
         edge_index=edge_index,
@@ -145,14 +147,12 @@ def build_batch(
         num_objects=batch.num_objects,
         num_nodes=len(batch.node_source),
         pos=batch.nodes(positions, shape_positions),
-        vel=batch.nodes(torch.cat([x.velocities for x in states]), torch.cat([x.shape_velocities for x in states])),
+        vel=batch.nodes(torch.cat([x.velocities for x in states]), shape_velocities),
         params=params,
     )
     if states[0].rest_positions is not None:
         graph.rest_pos = batch.nodes(torch.cat([x.rest_positions for x in states]), shape_positions)
-        graph.rest_vel = batch.nodes(
-            torch.cat([x.rest_velocities for x in states]), torch.cat([x.shape_velocities for x in states])
-        )
+        graph.rest_vel = batch.nodes(torch.cat([x.rest_velocities for x in states]), shape_velocities)
     if s:
         quats = torch.cat([as_real(x.shape_quats) for x in states])
         graph.quat = quats.new_zeros(len(batch.node_source), quats.shape[1]).index_copy(0, batch.shape_node, quats)
@@ -176,8 +176,8 @@ def _batch_pairs(builder: GraphBuilder, batch: StructureBatch, positions: torch.
     index = graph_of[:, None].expand(-1, 3)
     low = points.new_zeros(batch.num_graphs, 3).scatter_reduce_(0, index, points, "amin", include_self=False)
     high = points.new_zeros(batch.num_graphs, 3).scatter_reduce_(0, index, points, "amax", include_self=False)
-    cells = ((high - low).double() * (REACH / radius) + 2 * REACH + 1).prod(1)
-    shared = cells <= 64 * (ptr[1:] - ptr[:-1]) + 32768  # False where not finite too
+    cells = grid_cells(low, high, radius).prod(1)
+    shared = cells <= TABLE_CELLS_PER_PARTICLE * (ptr[1:] - ptr[:-1]) + TABLE_CELLS_MIN  # False where not finite
     width = torch.where(shared, (high - low)[:, 0].double() + 4 * radius, 0.0)
     apart = points.double() - low.double().index_select(0, graph_of)
     apart[:, 0] += (torch.cumsum(width, 0) - width).index_select(0, graph_of)
@@ -203,9 +203,7 @@ def _batch_relations(
     """`GraphBuilder.relations` of every rollout, in the batch's node numbering and in the order of
     their collated graphs: per rollout its particle, contact and root relations. Shapes: -> (2, E), (E,)."""
     k = batch.num_graphs
-    if batch.any_rigid:  # relations inside a rigid object carry nothing (GraphBuilder.relations)
-        sender_obj, receiver_obj = batch.instance.index_select(0, pairs[0]), batch.instance.index_select(0, pairs[1])
-        pairs = pairs[:, ~((sender_obj == receiver_obj) & batch.rigid_object.index_select(0, receiver_obj))]
+    pairs = outside_rigid(pairs, batch.instance, batch.rigid_object)
     leaf_counts = torch.bincount(batch.particle_graph.index_select(0, pairs[1]), minlength=k)
     leaf = batch.particle_node.index_select(0, pairs.flatten()).view(2, -1)
     contact, contact_counts = _batch_contacts(builder, batch, positions, shape_positions, states)

@@ -173,10 +173,7 @@ class GraphBuilder:
 
         Which relations exist is not differentiated (control differentiates through the features only)."""
         positions, shape_positions, shape_quats = positions.detach(), shape_positions.detach(), shape_quats.detach()
-        leaf = self._particle_pairs(structure, positions)
-        sender_obj, receiver_obj = structure.instance[leaf[0]], structure.instance[leaf[1]]
-        # A rigid object moves as one: relations inside it carry nothing (the hierarchy gathers it).
-        leaf = leaf[:, ~((sender_obj == receiver_obj) & structure.rigid_object[receiver_obj])]
+        leaf = outside_rigid(self._particle_pairs(structure, positions), structure.instance, structure.rigid_object)
         radius = float("inf") if self.relations_mode == "complete" else self.scene.contact_radius
         particle, shape = contact_pairs(positions, shape_positions, shape_quats, structure.half_extents, radius)
         contact = torch.stack([shape + structure.num_particles, particle])
@@ -245,6 +242,17 @@ class GraphBuilder:
         """Stack particle, shape and root rows (roots: the mean of their particles)."""
         roots = structure.root_means(particle_values)
         return torch.cat([as_real(particle_values), shape_values.to(roots.dtype), roots])
+
+
+def outside_rigid(pairs: torch.Tensor, instance: torch.Tensor, rigid_object: torch.Tensor) -> torch.Tensor:
+    """The pairs that do not join two particles of one rigid object: a rigid object moves as one, so
+    relations inside it carry nothing (the hierarchy gathers it).
+
+    Shapes: pairs (2, E) particles; instance (N,) their objects; rigid_object (objects,) -> (2, E')."""
+    if not bool(rigid_object.any()):
+        return pairs
+    sender_obj, receiver_obj = instance.index_select(0, pairs[0]), instance.index_select(0, pairs[1])
+    return pairs[:, ~((sender_obj == receiver_obj) & rigid_object.index_select(0, receiver_obj))]
 
 
 def shape_rows(structure: RolloutStructure, shape_values: torch.Tensor) -> torch.Tensor:

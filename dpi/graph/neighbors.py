@@ -28,9 +28,10 @@ def radius_pairs(points: np.ndarray | torch.Tensor, radius: float, backend: str 
     if backend not in BACKENDS:
         raise ValueError(f"neighbor backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
     points = torch.as_tensor(points, dtype=torch.float32)
-    if backend == "grid" and _fits_grid(points, radius):
-        receiver, sender = _grid_pairs(points.numpy(), radius)
-        return torch.stack([sender, receiver])  # sorted already
+    if backend == "grid":
+        pairs = grid_pairs(points, points.double(), radius)
+        if pairs is not None:
+            return pairs
     if backend in ("grid", "kdtree"):
         receiver, sender = _kdtree_pairs(points.numpy(), radius)
     elif backend == "torch_cluster":
@@ -41,33 +42,33 @@ def radius_pairs(points: np.ndarray | torch.Tensor, radius: float, backend: str 
     return torch.stack([sender[order], receiver[order]])
 
 
+def grid_cells(low: torch.Tensor, high: torch.Tensor, radius: float) -> torch.Tensor:
+    """About how many cells `dpi.sim.kernels.neighbors` lays over points from `low` to `high`, per
+    axis, its padding included. Shapes: (..., 3) -> (..., 3) float64."""
+    return (high - low).double() * (REACH / radius) + 2 * REACH + 1
+
+
 def _fits_grid(points: torch.Tensor, radius: float) -> bool:
     """Whether the grid's cell numbers and keys fit in int64 (a diverged rollout's positions may
     reach 1e19; points far apart only make the grid sparse)."""
     if points.shape[0] == 0:
         return True
     low, high = points.amin(0).double(), points.amax(0).double()
-    cells = (high - low) * (REACH / radius) + 2 * REACH + 1  # per axis, with the grid's padding
     farthest = float(torch.maximum(low.abs(), high.abs()).max()) * REACH / radius
-    return math.isfinite(farthest) and farthest < 2**60 and float(cells.prod()) < 2**60
-
-
-def _grid_pairs(points: np.ndarray, radius: float) -> tuple[torch.Tensor, torch.Tensor]:
-    # The grid tests distances in float64: a slightly larger radius there, then the exact float32 test.
-    start, sender = neighbors(points.astype(np.float64), radius * (1 + 1e-5))
-    receiver, sender = _sorted_rows(points, start, sender, np.float32(radius) ** 2)
-    return torch.from_numpy(receiver), torch.from_numpy(sender)
+    return math.isfinite(farthest) and farthest < 2**60 and float(grid_cells(low, high, radius).prod()) < 2**60
 
 
 def grid_pairs(points: torch.Tensor, apart: torch.Tensor, radius: float) -> torch.Tensor | None:
-    """`radius_pairs` of several point sets at once (the grid backend): the grid searches `apart`,
-    the sets moved away from each other in float64, and keeps the pairs closer than `radius` in the
-    float32 `points`; None where `apart` spreads too far for the grid.
+    """`radius_pairs` of one or several point sets (the grid backend): the grid searches `apart` (the
+    points in float64, sets moved away from each other), and keeps the pairs closer than `radius` in
+    the float32 `points`; None where `apart` spreads too far for the grid.
 
-    Shapes: points (N, 3) float32, apart (N, 3) float64 -> (2, E) sender, receiver.
+    Shapes: points (N, 3) float32, apart (N, 3) float64 -> (2, E) sender, receiver, sorted by
+    (receiver, sender).
     """
     if not _fits_grid(apart, radius):
         return None
+    # the grid tests distances in float64: a slightly larger radius there, then the exact float32 test
     start, sender = neighbors(apart.numpy(), radius * (1 + 1e-5))
     receiver, sender = _sorted_rows(points.contiguous().numpy(), start, sender, np.float32(radius) ** 2)
     return torch.stack([torch.from_numpy(sender), torch.from_numpy(receiver)])

@@ -16,6 +16,8 @@ from numba import njit
 POLY6 = 315.0 / (64.0 * math.pi)
 REACH = 2  # cells radius / REACH wide: 42% fewer candidates than REACH = 1 (in the scenes as fast or faster)
 SPIKY = -45.0 / math.pi
+# `neighbors` keeps a table of cell starts up to this many cells (more: binary search of sorted keys)
+TABLE_CELLS_PER_PARTICLE, TABLE_CELLS_MIN = 64, 32768
 
 
 @njit(cache=True)
@@ -67,7 +69,7 @@ def neighbors(p: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
     for i in range(n):
         keys[i] = ((cells[i, 0] - low[0]) * dims[1] + cells[i, 1] - low[1]) * dims[2] + cells[i, 2] - low[2]
     cell_count = dims[0] * dims[1] * dims[2]
-    dense = cell_count <= 64 * n + 32768
+    dense = cell_count <= TABLE_CELLS_PER_PARTICLE * n + TABLE_CELLS_MIN
     if dense:  # a table of cell starts: a row's range in O(1) (a counting sort, stable)
         cell_start = np.zeros(cell_count + 1, np.int64)
         for i in range(n):
