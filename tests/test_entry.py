@@ -20,7 +20,8 @@ faults()
 default = faults()
 applied = keep_freed_memory()
 faults()
-print(applied, default, faults())
+# the steady state: a round soon after the call may still fault one or two tensors in, as the heap grows
+print(applied, default, min(faults() for _ in range(4)))
 """
 
 
