@@ -12,7 +12,15 @@ from dataclasses import dataclass
 import torch
 from torch_geometric.data import Batch
 
-from dpi.graph.builder import GraphBuilder, RolloutStructure, RootMeans, as_real, outside_rigid, shape_rows
+from dpi.graph.builder import (
+    GraphBuilder,
+    RolloutStructure,
+    RootMeans,
+    as_real,
+    node_rows,
+    outside_rigid,
+    shape_rows,
+)
 from dpi.graph.data import ParticleGraph, RelationType
 from dpi.graph.neighbors import grid_cells, grid_pairs, radius_pairs
 from dpi.graph.shapes import quat_to_matrix, rotated_box_distance
@@ -111,10 +119,8 @@ class StructureBatch:
 
     def nodes(self, particle_values: torch.Tensor, shape_values: torch.Tensor) -> torch.Tensor:
         """Per-node rows from the batch's particle rows (P, ...) and shape rows (K * S, ...), roots the
-        mean of their particles, as `GraphBuilder._nodes` of each rollout stacked."""
-        roots = self.root_means(particle_values)
-        rows = torch.cat([as_real(particle_values), shape_values.to(roots.dtype), roots])
-        return rows.index_select(0, self.node_source)
+        mean of their particles: each rollout's `node_rows`, stacked."""
+        return node_rows(self.root_means, particle_values, shape_values).index_select(0, self.node_source)
 
 
 def build_batch(

@@ -239,9 +239,7 @@ class GraphBuilder:
 
     @staticmethod
     def _nodes(structure: RolloutStructure, particle_values: torch.Tensor, shape_values: torch.Tensor) -> torch.Tensor:
-        """Stack particle, shape and root rows (roots: the mean of their particles)."""
-        roots = structure.root_means(particle_values)
-        return torch.cat([as_real(particle_values), shape_values.to(roots.dtype), roots])
+        return node_rows(structure.root_means, particle_values, shape_values)
 
 
 def outside_rigid(pairs: torch.Tensor, instance: torch.Tensor, rigid_object: torch.Tensor) -> torch.Tensor:
@@ -253,6 +251,13 @@ def outside_rigid(pairs: torch.Tensor, instance: torch.Tensor, rigid_object: tor
         return pairs
     sender_obj, receiver_obj = instance.index_select(0, pairs[0]), instance.index_select(0, pairs[1])
     return pairs[:, ~((sender_obj == receiver_obj) & rigid_object.index_select(0, receiver_obj))]
+
+
+def node_rows(root_means: RootMeans, particle_values: torch.Tensor, shape_values: torch.Tensor) -> torch.Tensor:
+    """Particle, shape and root rows stacked, the roots the mean of their particles.
+    Shapes: (P, ...), (S, ...) -> (P + S + R, ...)."""
+    roots = root_means(particle_values)
+    return torch.cat([as_real(particle_values), shape_values.to(roots.dtype), roots])
 
 
 def shape_rows(structure: RolloutStructure, shape_values: torch.Tensor) -> torch.Tensor:
