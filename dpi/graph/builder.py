@@ -210,20 +210,20 @@ class GraphBuilder:
             **structure.node_labels,
             num_objects=len(self.scene.objects) + s,
             num_nodes=structure.num_nodes,
-            pos=self._nodes(structure, state.positions, state.shape_positions),
-            vel=self._nodes(structure, state.velocities, state.shape_velocities),
+            pos=node_rows(structure.root_means, state.positions, state.shape_positions),
+            vel=node_rows(structure.root_means, state.velocities, state.shape_velocities),
             **graph_attrs,
         )
         if state.rest_positions is not None:
-            data.rest_pos = self._nodes(structure, state.rest_positions, state.shape_positions)
-            data.rest_vel = self._nodes(structure, state.rest_velocities, state.shape_velocities)
+            data.rest_pos = node_rows(structure.root_means, state.rest_positions, state.shape_positions)
+            data.rest_vel = node_rows(structure.root_means, state.rest_velocities, state.shape_velocities)
         if s:
             data.quat = shape_rows(structure, state.shape_quats)
             data.half_extents = shape_rows(structure, structure.half_extents)
         if target is not None:
-            data.target_pos = self._nodes(structure, target.positions, target.shape_positions)
+            data.target_pos = node_rows(structure.root_means, target.positions, target.shape_positions)
             if target.rest_positions is not None:
-                data.target_rest_pos = self._nodes(structure, target.rest_positions, target.shape_positions)
+                data.target_rest_pos = node_rows(structure.root_means, target.rest_positions, target.shape_positions)
             if s:
                 data.target_quat = shape_rows(structure, target.shape_quats)
         return data
@@ -236,10 +236,6 @@ class GraphBuilder:
                 raise UserError(f"{where}: attribute {name}: missing (env.physical_params lists it)")
             values.append((float(attrs[name]) - low) / (high - low))
         return torch.tensor([values], dtype=torch.float32).reshape(1, len(values))
-
-    @staticmethod
-    def _nodes(structure: RolloutStructure, particle_values: torch.Tensor, shape_values: torch.Tensor) -> torch.Tensor:
-        return node_rows(structure.root_means, particle_values, shape_values)
 
 
 def outside_rigid(pairs: torch.Tensor, instance: torch.Tensor, rigid_object: torch.Tensor) -> torch.Tensor:
