@@ -299,6 +299,25 @@ def test_the_reference_stage_computes_what_the_fast_stage_does(env, grad, simula
         torch.testing.assert_close(reference(batch), fast(batch), rtol=0, atol=1e-5)
 
 
+@pytest.mark.parametrize("env", ["fluidfall", "ricegrip"])
+def test_the_trainable_fused_path_gives_the_plain_gradients(env, simulated_data, monkeypatch):
+    model = tiny_model(env, simulated_data)
+    batch = Batch.from_data_list([samples_for(model, simulated_data, env)[i] for i in (2, 5)])
+    batch.pos.requires_grad_(True)  # as control differentiates through positions
+
+    def gradients() -> list[torch.Tensor]:
+        model.zero_grad()
+        batch.pos.grad = None
+        (model(batch) ** 2).mean().backward()
+        return [p.grad.clone() for p in model.parameters()] + [batch.pos.grad.clone()]
+
+    assert fused.trainable_usable(batch.pos)
+    trainable = gradients()
+    monkeypatch.setattr(fused, "trainable_usable", lambda x: False)
+    for got, plain in zip(trainable, gradients(), strict=True):
+        torch.testing.assert_close(got, plain, rtol=1e-4, atol=1e-6)
+
+
 @pytest.mark.parametrize("env", ["boxbath", "ricegrip"])
 def test_the_plain_message_passing_path_computes_what_the_reference_does(env, simulated_data, monkeypatch):
     # the path other devices take (CUDA): torch-geometric's propagate over the stage's compact numbering
@@ -327,9 +346,10 @@ def test_fused_effect_sums_match_the_plain_gather_and_scatter():
 
 
 @pytest.mark.parametrize("env", ENVS)
-def test_counted_matrix_products_are_the_flops_torch_counts(env, simulated_data):
+def test_counted_matrix_products_are_the_flops_torch_counts(env, simulated_data, monkeypatch):
     model = tiny_model(env, simulated_data, features="original")  # relative ones add a few 3x3 rotations
     graph = samples_for(model, simulated_data, env)[3]
+    monkeypatch.setattr(fused, "trainable_usable", lambda x: False)
     with FlopCounterMode(display=False) as counter:
         model(graph)  # with gradients: the plain torch operations, which the counter sees
     assert sum(p.flops for p in step_products(model, graph)) == counter.get_total_flops()

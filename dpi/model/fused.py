@@ -12,7 +12,12 @@ needed (rollouts, evaluation, control's random shooting), and the second in trai
 
 `usable(x)` says when the linear applies (CPU, float32, or bf16 where oneDNN has bf16 products; no
 gradient), `effect_sums_usable` when the effect sums do (CPU, float32 or float64); otherwise callers
-use the plain operations.
+use the plain operations. With a gradient, `trainable_usable(x)` says when `trainable_linear` (the
+same oneDNN call, with a backward of its own) applies: CPU, float32, no autocast.
+
+oneDNN compiles a product per shape, a few ms each: row counts that change every call (a batch's
+relations) make it slower than torch's own product. Callers give it rows padded to a multiple of
+`ROW_BLOCK`, so a run meets a few dozen shapes, each compiled once.
 """
 
 from __future__ import annotations
@@ -48,6 +53,52 @@ def linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None, rel
     if weight.dtype != x.dtype:  # under bf16 autocast the input is cast, the parameters follow it
         weight, bias = weight.to(x.dtype), None if bias is None else bias.to(x.dtype)
     return MKLDNN_LINEAR(x, weight.contiguous(), bias, "relu" if relu else "none", [], "")
+
+
+ROW_BLOCK = 256
+
+
+def trainable_usable(x: torch.Tensor) -> bool:
+    """Whether `trainable_linear` may replace the plain Linear (and ReLU) for this input."""
+    return (
+        MKLDNN_LINEAR is not None
+        and x.device.type == "cpu"
+        and x.dtype == torch.float32
+        and torch.is_grad_enabled()
+        and not torch.is_autocast_enabled("cpu")
+    )
+
+
+class TrainableLinear(torch.autograd.Function):
+    """relu(x W^T + b) (or without the ReLU) in one oneDNN call; backward: the ReLU's mask from the
+    output, the input's gradient by oneDNN too, the weight's by torch.mm (a long inner dimension,
+    which oneDNN's linear would need transposed copies for).
+
+    Shapes: x (m, in), weight (out, in), bias (out,) -> (m, out).
+    """
+
+    @staticmethod
+    def forward(ctx, x, weight, bias, relu):
+        out = MKLDNN_LINEAR(x, weight.contiguous(), bias, "relu" if relu else "none", [], "")
+        ctx.relu = relu
+        ctx.save_for_backward(x, weight, out if relu else None)
+        return out
+
+    @staticmethod
+    def backward(ctx, grad):
+        x, weight, out = ctx.saved_tensors
+        grad = grad.contiguous()
+        if ctx.relu:
+            grad = torch.ops.aten.threshold_backward(grad, out, 0)
+        needs_x, needs_weight, needs_bias, _ = ctx.needs_input_grad
+        grad_x = MKLDNN_LINEAR(grad, weight.t().contiguous(), None, "none", [], "") if needs_x else None
+        grad_weight = grad.t().mm(x) if needs_weight else None
+        grad_bias = grad.sum(0) if needs_bias else None
+        return grad_x, grad_weight, grad_bias, None
+
+
+def trainable_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, relu: bool) -> torch.Tensor:
+    return TrainableLinear.apply(x, weight, bias, relu)
 
 
 def _effect_sums(relation_term, receiver_term, sender_term, start, sender, out):

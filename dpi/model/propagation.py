@@ -58,9 +58,15 @@ class StageRelations:
         local[receiver_nodes] = torch.arange(len(receiver_nodes), device=receivers.device)
         receiver = local[edge_index[1]]
         kept = (receiver >= 0).nonzero().squeeze(1)
-        receiver, by_receiver = torch.sort(receiver[kept], stable=True)
-        order = kept[by_receiver]
-        sender_nodes, sender = torch.unique(edge_index[0, order], return_inverse=True)
+        receiver, order = receiver[kept], kept
+        if not bool((receiver[1:] >= receiver[:-1]).all()):  # the builder's relations mostly come sorted
+            receiver, by_receiver = torch.sort(receiver, stable=True)
+            order = kept[by_receiver]
+        # the senders present, ascending, and each relation's rank among them (torch.unique without its sort)
+        global_sender = edge_index[0].index_select(0, order)
+        present = torch.zeros_like(receivers).index_fill_(0, global_sender, True)
+        sender_nodes = present.nonzero().squeeze(1)
+        sender = (present.cumsum(0) - 1).index_select(0, global_sender)
         counts = torch.bincount(receiver, minlength=len(receiver_nodes))
         start = torch.cat([counts.new_zeros(1), counts.cumsum(0)])
         return cls(receiver_nodes, sender_nodes, receiver, sender, order, start)
@@ -107,7 +113,7 @@ class PropagationStage(MessagePassing):
         # W_R [c_ij, h_i, h_j] = W_c c_ij + W_i h_i + W_j h_j: the relation code's share is fixed over the
         # steps, and the effects' shares are computed per node, then gathered per relation.
         w_code, w_receiver, w_sender = self._split(self.relation_propagator, self.relation_encoder[-2].out_features)
-        relation_term = self._relation_term(relation_features.index_select(0, stage.order), w_code)
+        relation_term = self._relation_term(relation_features, stage.order, w_code)
         w_particle, w_effect = self._split(self.particle_propagator, particle_code.shape[1])
         particle_term = torch.addmm(self.particle_propagator.bias, particle_code, w_particle.T)
         for _ in range(self.steps):
@@ -118,27 +124,41 @@ class PropagationStage(MessagePassing):
             h = h.index_put((stage.receivers,), updated.to(h.dtype))
         return h
 
-    def _relation_term(self, relation_features: torch.Tensor, w_code: torch.Tensor) -> torch.Tensor:
-        """W_c c_ij + b with c_ij = f_R(r_ij). Shapes: (E, relation_dim) -> (E, effect)."""
+    def _relation_term(self, relation_features: torch.Tensor, order: torch.Tensor, w_code: torch.Tensor):
+        """W_c c_ij + b with c_ij = f_R(r_ij), over the relations in `order`.
+        Shapes: (E_all, relation_dim), order (E,) -> (E, effect), or more rows with a gradient on a CPU."""
         bias = self.relation_propagator.bias
         if fused.usable(relation_features):
             # in chunks, whose activations stay in cache (1.25x on 300-wide paper-size encoders); float32
             # for the effect sums (a no-op unless under bf16 autocast)
-            parts = relation_features.split(RELATION_CHUNK)
+            parts = relation_features.index_select(0, order).split(RELATION_CHUNK)
             return torch.cat([fused.linear(self.relation_encoder(p), w_code, bias, relu=False) for p in parts]).float()
-        return torch.addmm(bias, self.relation_encoder(relation_features), w_code.T)
+        if len(order) and fused.trainable_usable(relation_features):
+            return self._trainable_relation_term(relation_features, order, w_code)
+        return torch.addmm(bias, self.relation_encoder(relation_features.index_select(0, order)), w_code.T)
+
+    def _trainable_relation_term(self, relation_features: torch.Tensor, order: torch.Tensor, w_code: torch.Tensor):
+        """The same through fused.trainable_linear, on rows padded to a multiple of fused.ROW_BLOCK, so
+        that oneDNN meets few shapes. The extra rows copy relation 0; the effect sums read the first E
+        rows only, so they get no gradient. Shapes: as _relation_term -> (E rounded up, effect)."""
+        padded = torch.cat([order, order.new_zeros(-len(order) % fused.ROW_BLOCK)])
+        rows = relation_features.index_select(0, padded)
+        for layer in self.relation_encoder:
+            if isinstance(layer, nn.Linear):  # each is followed by a ReLU, applied in the same call
+                rows = fused.trainable_linear(rows, layer.weight, layer.bias, relu=True)
+        return fused.trainable_linear(rows, w_code, self.relation_propagator.bias, relu=False)
 
     def _effect_sums(
         self, stage: StageRelations, relation_term: torch.Tensor, receiver_term: torch.Tensor, sender_term: torch.Tensor
     ) -> torch.Tensor:
-        """sum_j e_ij per receiver. Shapes: (E, effect), (R, effect), (S, effect) -> (R, effect)."""
+        """sum_j e_ij per receiver. Shapes: (E or more, effect), (R, effect), (S, effect) -> (R, effect)."""
         if fused.effect_sums_usable(relation_term):
             return fused.effect_sums(relation_term, receiver_term, sender_term, stage.start, stage.sender)
         edge_index = torch.stack([stage.sender, stage.receiver])
         return self.propagate(
             edge_index,
             size=(len(stage.senders), len(stage.receivers)),
-            relation_term=relation_term,
+            relation_term=relation_term[: len(stage.order)],
             receiver_term=receiver_term,
             sender_term=sender_term,
         )
