@@ -12,7 +12,7 @@ needed (rollouts, evaluation, control's random shooting), and the second in trai
 
 `usable(x)` says when the linear applies (CPU, float32, or bf16 where oneDNN has bf16 products; no
 gradient), `effect_sums_usable` when the effect sums do (CPU, float32 or float64); otherwise callers
-use the plain operations. With a gradient, `trainable_usable(x)` says when `trainable_linear` (the
+use the plain operations. With a gradient, `trainable_usable(x)` says when `TrainableLinear` (the
 same oneDNN call, with a backward of its own) applies: CPU, float32, no autocast.
 
 oneDNN compiles a product per shape, a few ms each: row counts that change every call (a batch's
@@ -59,7 +59,7 @@ ROW_BLOCK = 256
 
 
 def trainable_usable(x: torch.Tensor) -> bool:
-    """Whether `trainable_linear` may replace the plain Linear (and ReLU) for this input."""
+    """Whether `TrainableLinear` may replace the plain Linear (and ReLU) for this input."""
     return (
         MKLDNN_LINEAR is not None
         and x.device.type == "cpu"
@@ -79,7 +79,7 @@ class TrainableLinear(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, x, weight, bias, relu):
-        out = MKLDNN_LINEAR(x, weight.contiguous(), bias, "relu" if relu else "none", [], "")
+        out = linear(x, weight, bias, relu)
         ctx.relu = relu
         ctx.save_for_backward(x, weight, out if relu else None)
         return out
@@ -91,14 +91,10 @@ class TrainableLinear(torch.autograd.Function):
         if ctx.relu:
             grad = torch.ops.aten.threshold_backward(grad, out, 0)
         needs_x, needs_weight, needs_bias, _ = ctx.needs_input_grad
-        grad_x = MKLDNN_LINEAR(grad, weight.t().contiguous(), None, "none", [], "") if needs_x else None
+        grad_x = linear(grad, weight.t(), None, relu=False) if needs_x else None
         grad_weight = grad.t().mm(x) if needs_weight else None
         grad_bias = grad.sum(0) if needs_bias else None
         return grad_x, grad_weight, grad_bias, None
-
-
-def trainable_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor, relu: bool) -> torch.Tensor:
-    return TrainableLinear.apply(x, weight, bias, relu)
 
 
 def _effect_sums(relation_term, receiver_term, sender_term, start, sender, out):

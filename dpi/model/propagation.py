@@ -138,15 +138,15 @@ class PropagationStage(MessagePassing):
         return torch.addmm(bias, self.relation_encoder(relation_features.index_select(0, order)), w_code.T)
 
     def _trainable_relation_term(self, relation_features: torch.Tensor, order: torch.Tensor, w_code: torch.Tensor):
-        """The same through fused.trainable_linear, on rows padded to a multiple of fused.ROW_BLOCK, so
+        """The same through fused.TrainableLinear, on rows padded to a multiple of fused.ROW_BLOCK, so
         that oneDNN meets few shapes. The extra rows copy relation 0; the effect sums read the first E
         rows only, so they get no gradient. Shapes: as _relation_term -> (E rounded up, effect)."""
         padded = torch.cat([order, order.new_zeros(-len(order) % fused.ROW_BLOCK)])
         rows = relation_features.index_select(0, padded)
         for layer in self.relation_encoder:
             if isinstance(layer, nn.Linear):  # each is followed by a ReLU, applied in the same call
-                rows = fused.trainable_linear(rows, layer.weight, layer.bias, relu=True)
-        return fused.trainable_linear(rows, w_code, self.relation_propagator.bias, relu=False)
+                rows = fused.TrainableLinear.apply(rows, layer.weight, layer.bias, True)
+        return fused.TrainableLinear.apply(rows, w_code, self.relation_propagator.bias, False)
 
     def _effect_sums(
         self, stage: StageRelations, relation_term: torch.Tensor, receiver_term: torch.Tensor, sender_term: torch.Tensor
