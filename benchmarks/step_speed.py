@@ -7,9 +7,9 @@ against the floor of this machine.
 The model is the env's `paper_<env>` preset (paper sizes, original features; `--preset recipe`: the
 CPU recipe's) with `--model-args` on top; beside it the same weights with `impl=reference` (the direct
 per-relation computation) and with `precision=bf16`, timed alternately on the same graphs. The floor
-is the step's matrix products (`dpi.model.flops`), each timed alone as a float32 `torch.mm` at its
-shape and thread count; the reference's operations are counted by `torch.utils.flop_counter`.
-Prints a Markdown table per thread count.
+is the step's matrix products (`dpi.model.flops`), each timed alone in float32 at its shape and thread
+count, by the faster of `torch.mm` and oneDNN's linear (on a CPU); the reference's operations are
+counted by `torch.utils.flop_counter`. Prints a Markdown table per thread count.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from dpi.graph.builder import GraphBuilder
 from dpi.graph.neighbors import DEFAULT_BACKEND
 from dpi.io.rollouts import RolloutSet, split_paths
 from dpi.io.stats import load_or_compute_stats
+from dpi.model import fused
 from dpi.model.build import build_model
 from dpi.model.flops import MatrixProduct, step_products
 from dpi.provenance import provenance, replace_section, shown_command
@@ -52,11 +53,19 @@ def timed(device: torch.device, work) -> float:
 
 
 def product_ms(product: MatrixProduct, device: torch.device, repeats: int = 7) -> float:
-    """Median milliseconds of one float32 product of this shape, alone."""
+    """Median milliseconds of one float32 product of this shape, alone, by the faster of torch's own
+    product and (on a CPU) oneDNN's linear, which the fast path calls: the floor is the machine's best."""
     a = torch.randn(product.rows, product.fan_in, device=device)
     b = torch.randn(product.fan_in, product.fan_out, device=device)
-    times = [timed(device, lambda: torch.mm(a, b)) for _ in range(repeats + 1)]
-    return 1000 * float(np.median(times[1:]))
+    ways = [lambda: torch.mm(a, b)]
+    if device.type == "cpu" and fused.MKLDNN_LINEAR is not None:
+        weight = b.t().contiguous()
+        ways.append(lambda: fused.MKLDNN_LINEAR(a, weight, None, "none", [], ""))
+    best = []
+    for way in ways:  # the first call of each is left out: oneDNN compiles a product per shape
+        times = [timed(device, way) for _ in range(repeats + 1)]
+        best.append(float(np.median(times[1:])))
+    return 1000 * min(best)
 
 
 def floor_ms(products: list[MatrixProduct], device: torch.device) -> float:

@@ -299,6 +299,39 @@ def test_the_reference_stage_computes_what_the_fast_stage_does(env, grad, simula
         torch.testing.assert_close(reference(batch), fast(batch), rtol=0, atol=1e-5)
 
 
+def assert_fast_computes_the_reference(env: str, simulated_data) -> None:
+    """A tiny model's fast path against the reference with the same weights, no gradient, two samples."""
+    fast = tiny_model(env, simulated_data).eval()
+    reference = tiny_model(env, simulated_data, impl="reference").eval()
+    reference.load_state_dict(fast.state_dict())
+    batch = Batch.from_data_list([samples_for(fast, simulated_data, env)[i] for i in (2, 5)])
+    with torch.no_grad():
+        torch.testing.assert_close(reference(batch), fast(batch), rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("env", ["fluidfall", "ricegrip"])
+def test_the_fast_stage_with_onednn_for_every_product_computes_what_the_reference_does(
+    env, simulated_data, monkeypatch
+):
+    # test graphs are small, so their products otherwise take torch's own below fused.TORCH_ROWS
+    monkeypatch.setattr(fused, "TORCH_ROWS", 0)
+    assert_fast_computes_the_reference(env, simulated_data)
+
+
+@pytest.mark.skipif(fused.MKLDNN_LINEAR is None, reason="this torch has no oneDNN")
+@pytest.mark.parametrize("rows", [fused.TORCH_ROWS, fused.TORCH_ROWS + 1], ids=["torch's product", "oneDNN"])
+@pytest.mark.parametrize("relu", [True, False])
+@pytest.mark.parametrize("bias", [True, False])
+def test_the_fused_linear_computes_the_plain_linear(rows, relu, bias):
+    generator = torch.Generator().manual_seed(0)
+    x, weight = torch.randn(rows, 24, generator=generator), torch.randn(16, 24, generator=generator)
+    b = torch.randn(16, generator=generator) if bias else None
+    plain = torch.nn.functional.linear(x, weight, b)
+    with torch.no_grad():
+        got = fused.linear(x, weight, b, relu)
+    torch.testing.assert_close(got, torch.relu(plain) if relu else plain, rtol=0, atol=1e-5)
+
+
 @pytest.mark.parametrize("env", ["fluidfall", "ricegrip"])
 def test_the_trainable_fused_path_gives_the_plain_gradients(env, simulated_data, monkeypatch):
     model = tiny_model(env, simulated_data)
@@ -323,12 +356,7 @@ def test_the_plain_message_passing_path_computes_what_the_reference_does(env, si
     # the path other devices take (CUDA): torch-geometric's propagate over the stage's compact numbering
     monkeypatch.setattr(fused, "usable", lambda x: False)
     monkeypatch.setattr(fused, "effect_sums_usable", lambda x: False)
-    fast = tiny_model(env, simulated_data).eval()
-    reference = tiny_model(env, simulated_data, impl="reference").eval()
-    reference.load_state_dict(fast.state_dict())
-    batch = Batch.from_data_list([samples_for(fast, simulated_data, env)[i] for i in (2, 5)])
-    with torch.no_grad():
-        torch.testing.assert_close(reference(batch), fast(batch), rtol=0, atol=1e-5)
+    assert_fast_computes_the_reference(env, simulated_data)
 
 
 def test_fused_effect_sums_match_the_plain_gather_and_scatter():

@@ -5,7 +5,8 @@ copies, ReLUs, gathers, adds, the scatter sum). Two kernels remove most of them 
 needed (rollouts, evaluation, control's random shooting), and the second in training too:
 
 - `linear`: oneDNN's linear with the bias and ReLU applied in the matrix product's epilogue
-  (`torch.ops.mkldnn._linear_pointwise`, the op inductor emits on CPU);
+  (`torch.ops.mkldnn._linear_pointwise`, the op inductor emits on CPU); on few float32 rows torch's
+  own product and an in-place ReLU, which run faster there;
 - `effect_sums`: per receiver, the sum of relu(relation term + receiver term + sender term) over its
   relations in one pass (numba, rows in parallel over the torch thread count; relations sorted by
   receiver, so no two threads write one row), with its backward in one pass too (training uses it).
@@ -46,12 +47,21 @@ def usable(x: torch.Tensor) -> bool:
     return BF16 or not (x.dtype == torch.bfloat16 or autocast_bf16)
 
 
+# up to this many rows a float32 product is faster as torch's own (MKL) with the ReLU in place than as
+# oneDNN's fused call: 1.1-1.3x at 817 rows, equal at 2048, oneDNN 1.4x at 21 thousand (AMD EPYC, 1 thread)
+TORCH_ROWS = 2048
+
+
 def linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None, relu: bool) -> torch.Tensor:
-    """x W^T + b, then ReLU where `relu`, in one oneDNN call. Shapes: x (m, in), weight (out, in) -> (m, out)."""
+    """x W^T + b, then ReLU where `relu`: one oneDNN call, or torch's product and an in-place ReLU on few
+    float32 rows (`TORCH_ROWS`). Shapes: x (m, in), weight (out, in) -> (m, out)."""
     if torch.is_autocast_enabled("cpu"):  # autocast does not reach this op: cast as it would
         x = x.to(torch.get_autocast_dtype("cpu"))
     if weight.dtype != x.dtype:  # under bf16 autocast the input is cast, the parameters follow it
         weight, bias = weight.to(x.dtype), None if bias is None else bias.to(x.dtype)
+    if x.dtype == torch.float32 and len(x) <= TORCH_ROWS:
+        out = x @ weight.T if bias is None else torch.addmm(bias, x, weight.T)
+        return out.relu_() if relu else out
     return MKLDNN_LINEAR(x, weight.contiguous(), bias, "relu" if relu else "none", [], "")
 
 
