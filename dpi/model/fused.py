@@ -14,7 +14,7 @@ needed (rollouts, evaluation, control's random shooting), and the second in trai
 `usable(x)` says when the linear applies (CPU, float32, or bf16 where oneDNN has bf16 products; no
 gradient), `effect_sums_usable` when the effect sums do (CPU, float32 or float64); otherwise callers
 use the plain operations. With a gradient, `trainable_usable(x)` says when `TrainableLinear` (the
-same oneDNN call, with a backward of its own) applies: CPU, float32, no autocast.
+same call as `linear`, with a backward of its own) applies: CPU, float32, no autocast.
 
 oneDNN compiles a product per shape, a few ms each: row counts that change every call (a batch's
 relations) make it slower than torch's own product. Callers give it rows padded to a multiple of
@@ -48,7 +48,7 @@ def usable(x: torch.Tensor) -> bool:
 
 
 # up to this many rows a float32 product is faster as torch's own (MKL) with the ReLU in place than as
-# oneDNN's fused call: 1.1-1.3x at 817 rows, equal at 2048, oneDNN 1.4x at 21 thousand (AMD EPYC, 1 thread)
+# oneDNN's fused call: 1.16-1.24x at 817 rows, equal at 2048, oneDNN 1.4x at 21 thousand (AMD EPYC, 1 thread)
 TORCH_ROWS = 2048
 
 
@@ -80,9 +80,9 @@ def trainable_usable(x: torch.Tensor) -> bool:
 
 
 class TrainableLinear(torch.autograd.Function):
-    """relu(x W^T + b) (or without the ReLU) in one oneDNN call; backward: the ReLU's mask from the
-    output, the input's gradient by oneDNN too, the weight's by torch.mm (a long inner dimension,
-    which oneDNN's linear would need transposed copies for).
+    """relu(x W^T + b) (or without the ReLU) by `linear` (one oneDNN call above `TORCH_ROWS` rows);
+    backward: the ReLU's mask from the output, the input's gradient by `linear` too, the weight's by
+    torch.mm (a long inner dimension, which oneDNN's linear would need transposed copies for).
 
     Shapes: x (m, in), weight (out, in), bias (out,) -> (m, out).
     """
