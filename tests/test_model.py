@@ -17,6 +17,7 @@ from dpi.model.flops import step_products
 from dpi.model.motion import next_positions, velocity_targets
 from dpi.model.normalizer import Normalizer
 from dpi.model.original import load_original_checkpoint, read_original_stats
+from dpi.model.propagation import StageRelations
 from dpi.rollout import StepTimer, rollout_model, rollout_models
 from tests.helpers import ENVS, env_of, needs_reference, reference_dir, samples_for, tiny_model
 
@@ -327,9 +328,13 @@ def test_the_fused_linear_computes_the_plain_linear(rows, relu, bias):
     x, weight = torch.randn(rows, 24, generator=generator), torch.randn(16, 24, generator=generator)
     b = torch.randn(16, generator=generator) if bias else None
     plain = torch.nn.functional.linear(x, weight, b)
+    out = torch.full((rows + 3, 16), float("nan"))
     with torch.no_grad():
         got = fused.linear(x, weight, b, relu)
-    torch.testing.assert_close(got, torch.relu(plain) if relu else plain, rtol=0, atol=1e-5)
+        into = fused.linear(x, weight, b, relu, out=out[1:-2])  # rows of a larger result, as the stage writes
+    for result in (got, into):
+        torch.testing.assert_close(result, torch.relu(plain) if relu else plain, rtol=0, atol=1e-5)
+    assert into.data_ptr() == out[1].data_ptr() and out[0].isnan().all() and out[-2:].isnan().all()
 
 
 @pytest.mark.parametrize("env", ["fluidfall", "ricegrip"])
@@ -357,6 +362,18 @@ def test_the_plain_message_passing_path_computes_what_the_reference_does(env, si
     monkeypatch.setattr(fused, "usable", lambda x: False)
     monkeypatch.setattr(fused, "effect_sums_usable", lambda x: False)
     assert_fast_computes_the_reference(env, simulated_data)
+
+
+def test_stage_relations_know_when_they_keep_every_relation_in_order():
+    sender = torch.tensor([3, 0, 2, 1, 0])
+    sorted_receivers = torch.tensor([0, 0, 1, 2, 2])
+    particles = torch.tensor([True, True, True, False])
+    every = StageRelations.of(torch.stack([sender, sorted_receivers]), particles)
+    assert every.in_order and torch.equal(every.order, torch.arange(5))
+    some = StageRelations.of(torch.stack([sender, torch.tensor([0, 3, 1, 2, 2])]), particles)  # one to node 3
+    assert not some.in_order and torch.equal(some.order, torch.tensor([0, 2, 3, 4]))
+    unsorted = StageRelations.of(torch.stack([sender, torch.tensor([2, 0, 1, 0, 2])]), particles)
+    assert not unsorted.in_order and torch.equal(unsorted.order, torch.tensor([1, 3, 2, 0, 4]))
 
 
 def test_fused_effect_sums_match_the_plain_gather_and_scatter():

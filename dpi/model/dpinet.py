@@ -38,6 +38,26 @@ class StageSpec:
     steps: int
 
 
+def rows_of(mask: torch.Tensor) -> torch.Tensor | None:
+    """The indices where `mask` holds, or None where it holds everywhere (nothing to gather)."""
+    return None if bool(mask.all()) else mask.nonzero().squeeze(1)
+
+
+def pick(t: torch.Tensor, rows: torch.Tensor | None, dim: int = 0) -> torch.Tensor:
+    """t's entries at `rows` along dim (index_select: a faster gather than a boolean mask); None: all."""
+    return t if rows is None else t.index_select(dim, rows)
+
+
+def _with_head(out: torch.Tensor, head: nn.Module, h: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """out with its last columns, in the rows of `mask`, set to what `head` predicts from those rows of h.
+    Shapes: out (P, D), h (P, effect), mask (P,) bool -> (P, D)."""
+    rows = rows_of(mask)
+    if rows is None and head.out_dim == out.shape[1]:  # the whole output: no gather, no scatter
+        return head(h)
+    out[mask, -head.out_dim :] = head(pick(h, rows))
+    return out
+
+
 def stage_specs(scene: Scene, propagation_steps: int) -> list[StageSpec]:
     """LeafToLeaf (with shape contacts), then for scenes with roots LeafToRoot, RootToRoot, RootToLeaf."""
     leaf = (RelationType.PARTICLE_PARTICLE,) + ((RelationType.SHAPE_PARTICLE,) if scene.num_shapes else ())
@@ -154,9 +174,9 @@ class DPINet(nn.Module):
             # a lookup by type: 1/29 of torch.isin's time on a CPU (92 thousand relations)
             wanted = torch.zeros(len(RelationType), dtype=torch.bool, device=graph.relation_type.device)
             wanted[[int(r) for r in spec.relations]] = True
-            selected = wanted.index_select(0, graph.relation_type)
+            selected = rows_of(wanted.index_select(0, graph.relation_type))
             receivers = self._receivers(graph, spec.receivers)
-            yield spec, graph.edge_index[:, selected], graph.relation_type[selected], receivers
+            yield spec, pick(graph.edge_index, selected, dim=1), pick(graph.relation_type, selected), receivers
 
     def _receivers(self, graph: ParticleGraph, which: str) -> torch.Tensor:
         if which == "particles":
@@ -171,16 +191,14 @@ class DPINet(nn.Module):
     def forward(self, graph: ParticleGraph) -> torch.Tensor:
         h = self.effects(graph)
         particles = graph.node_type == NodeType.PARTICLE
-        h, material = h[particles], graph.material[particles]
+        rows = rows_of(particles)
+        h, material = pick(h, rows), pick(graph.material, rows)
         if self.unified_head is not None:
             return self._as_velocity(graph, particles, self.unified_head(h))
         out = h.new_zeros(h.shape[0], self.out_dim)
-        if self.fluid_head is not None:
-            fluid = material == Material.FLUID
-            out[fluid, -3:] = self.fluid_head(h[fluid])
-        if self.plastic_head is not None:
-            plastic = material == Material.PLASTIC
-            out[plastic] = self.plastic_head(h[plastic])
+        for head, kind in ((self.fluid_head, Material.FLUID), (self.plastic_head, Material.PLASTIC)):
+            if head is not None:
+                out = _with_head(out, head, h, material == kind)
         out = self._as_velocity(graph, particles, out)
         if self.rigid_head is not None:
             rigid = material == Material.RIGID

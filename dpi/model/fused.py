@@ -52,17 +52,24 @@ def usable(x: torch.Tensor) -> bool:
 TORCH_ROWS = 2048
 
 
-def linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None, relu: bool) -> torch.Tensor:
+def linear(
+    x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None, relu: bool, out: torch.Tensor | None = None
+) -> torch.Tensor:
     """x W^T + b, then ReLU where `relu`: one oneDNN call, or torch's product and an in-place ReLU on few
-    float32 rows (`TORCH_ROWS`). Shapes: x (m, in), weight (out, in) -> (m, out)."""
+    float32 rows (`TORCH_ROWS`). `out`: a float32 tensor to write the result into (and return).
+    Shapes: x (m, in), weight (out, in) -> (m, out)."""
     if torch.is_autocast_enabled("cpu"):  # autocast does not reach this op: cast as it would
         x = x.to(torch.get_autocast_dtype("cpu"))
     if weight.dtype != x.dtype:  # under bf16 autocast the input is cast, the parameters follow it
         weight, bias = weight.to(x.dtype), None if bias is None else bias.to(x.dtype)
     if x.dtype == torch.float32 and len(x) <= TORCH_ROWS:
-        out = x @ weight.T if bias is None else torch.addmm(bias, x, weight.T)
-        return out.relu_() if relu else out
-    return MKLDNN_LINEAR(x, weight.contiguous(), bias, "relu" if relu else "none", [], "")
+        if bias is None:
+            result = torch.mm(x, weight.T, out=out)
+        else:
+            result = torch.addmm(bias, x, weight.T, out=out)
+        return result.relu_() if relu else result
+    result = MKLDNN_LINEAR(x, weight.contiguous(), bias, "relu" if relu else "none", [], "")
+    return result if out is None else out.copy_(result)
 
 
 ROW_BLOCK = 256
@@ -109,6 +116,8 @@ class TrainableLinear(torch.autograd.Function):
 
 def _effect_sums(relation_term, receiver_term, sender_term, start, sender, out):
     for r in prange(receiver_term.shape[0]):
+        for f in range(out.shape[1]):  # out comes uninitialised: one pass less than zeros
+            out[r, f] = 0.0
         for e in range(start[r], start[r + 1]):
             s = sender[e]
             for f in range(out.shape[1]):
@@ -150,7 +159,7 @@ class EffectSums(torch.autograd.Function):
     def forward(ctx, relation_term, receiver_term, sender_term, start, sender):
         terms = [t.detach().contiguous() for t in (relation_term, receiver_term, sender_term)]
         ctx.save_for_backward(*terms, start, sender)
-        out = torch.zeros_like(terms[1])
+        out = torch.empty_like(terms[1])
         threads = min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS)
         if threads > 1 and _NUMBA_THREADS.get(threading.get_ident()) != threads:  # asking numba costs 0.2 ms
             numba.set_num_threads(threads)

@@ -20,6 +20,7 @@ class Predictor(nn.Module):
         self.linear_0 = nn.Linear(effect, hidden)
         self.linear_1 = nn.Linear(hidden, hidden)
         self.linear_2 = nn.Linear(hidden, out)
+        self.out_dim = out
         self.fuse = fuse
 
     def forward(self, h: torch.Tensor) -> torch.Tensor:

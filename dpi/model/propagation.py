@@ -39,7 +39,8 @@ class StageRelations:
 
     Shapes: receivers (R,), senders (S,) node indices; receiver (E,) in [0, R), sender (E,) in [0, S);
     order (E,): the input relations in this order; start (R + 1,): receiver r's relations are
-    start[r]:start[r + 1].
+    start[r]:start[r + 1]. `in_order`: order is every input relation as it came (0, 1, ..., E - 1), so
+    per-relation inputs need no gather.
     """
 
     receivers: torch.Tensor
@@ -48,6 +49,7 @@ class StageRelations:
     sender: torch.Tensor
     order: torch.Tensor
     start: torch.Tensor
+    in_order: bool
 
     @classmethod
     def of(cls, edge_index: torch.Tensor, receivers: torch.Tensor) -> StageRelations:
@@ -59,9 +61,10 @@ class StageRelations:
         receiver = local[edge_index[1]]
         kept = (receiver >= 0).nonzero().squeeze(1)
         receiver, order = receiver[kept], kept
+        in_order = len(kept) == edge_index.shape[1]
         if not bool((receiver[1:] >= receiver[:-1]).all()):  # the builder's relations mostly come sorted
             receiver, by_receiver = torch.sort(receiver, stable=True)
-            order = kept[by_receiver]
+            order, in_order = kept[by_receiver], False
         # the senders present, ascending, and each relation's rank among them (torch.unique without its sort)
         global_sender = edge_index[0].index_select(0, order)
         present = torch.zeros_like(receivers).index_fill_(0, global_sender, True)
@@ -69,7 +72,7 @@ class StageRelations:
         sender = (present.cumsum(0) - 1).index_select(0, global_sender)
         counts = torch.bincount(receiver, minlength=len(receiver_nodes))
         start = torch.cat([counts.new_zeros(1), counts.cumsum(0)])
-        return cls(receiver_nodes, sender_nodes, receiver, sender, order, start)
+        return cls(receiver_nodes, sender_nodes, receiver, sender, order, start, in_order)
 
 
 class PropagationStage(MessagePassing):
@@ -113,29 +116,34 @@ class PropagationStage(MessagePassing):
         # W_R [c_ij, h_i, h_j] = W_c c_ij + W_i h_i + W_j h_j: the relation code's share is fixed over the
         # steps, and the effects' shares are computed per node, then gathered per relation.
         w_code, w_receiver, w_sender = self._split(self.relation_propagator, self.relation_encoder[-2].out_features)
-        relation_term = self._relation_term(relation_features, stage.order, w_code)
+        relation_term = self._relation_term(relation_features, stage, w_code)
         w_particle, w_effect = self._split(self.particle_propagator, particle_code.shape[1])
         particle_term = torch.addmm(self.particle_propagator.bias, particle_code, w_particle.T)
+        h = h.clone()  # updated in place below: one copy per stage, not one per step
         for _ in range(self.steps):
             at_receivers = h.index_select(0, stage.receivers)
             receiver_term, sender_term = at_receivers @ w_receiver.T, h.index_select(0, stage.senders) @ w_sender.T
             aggregated = self._effect_sums(stage, relation_term, receiver_term, sender_term)
             updated = torch.relu(torch.addmm(particle_term + at_receivers, aggregated.to(h.dtype), w_effect.T))
-            h = h.index_put((stage.receivers,), updated.to(h.dtype))
+            h.index_copy_(0, stage.receivers, updated.to(h.dtype))
         return h
 
-    def _relation_term(self, relation_features: torch.Tensor, order: torch.Tensor, w_code: torch.Tensor):
-        """W_c c_ij + b with c_ij = f_R(r_ij), over the relations in `order`.
-        Shapes: (E_all, relation_dim), order (E,) -> (E, effect), or more rows with a gradient on a CPU."""
-        bias = self.relation_propagator.bias
+    def _relation_term(self, relation_features: torch.Tensor, stage: StageRelations, w_code: torch.Tensor):
+        """W_c c_ij + b with c_ij = f_R(r_ij), over the stage's relations in its order.
+        Shapes: (E_all, relation_dim) -> (E, effect), or more rows with a gradient on a CPU."""
+        bias, order = self.relation_propagator.bias, stage.order
         if fused.usable(relation_features):
-            # in chunks, whose activations stay in cache (1.25x on 300-wide paper-size encoders); float32
-            # for the effect sums (a no-op unless under bf16 autocast)
-            parts = relation_features.index_select(0, order).split(RELATION_CHUNK)
-            return torch.cat([fused.linear(self.relation_encoder(p), w_code, bias, relu=False) for p in parts]).float()
+            rows = relation_features if stage.in_order else relation_features.index_select(0, order)
+            # in chunks, whose activations stay in cache (1.25x on 300-wide paper-size encoders), each
+            # written into its rows of the result; float32 for the effect sums (bf16 under autocast)
+            term = rows.new_empty(len(rows), len(bias), dtype=torch.float32)
+            for part, out in zip(rows.split(RELATION_CHUNK), term.split(RELATION_CHUNK)):
+                fused.linear(self.relation_encoder(part), w_code, bias, relu=False, out=out)
+            return term
         if len(order) and fused.trainable_usable(relation_features):
             return self._trainable_relation_term(relation_features, order, w_code)
-        return torch.addmm(bias, self.relation_encoder(relation_features.index_select(0, order)), w_code.T)
+        rows = relation_features if stage.in_order else relation_features.index_select(0, order)
+        return torch.addmm(bias, self.relation_encoder(rows), w_code.T)
 
     def _trainable_relation_term(self, relation_features: torch.Tensor, order: torch.Tensor, w_code: torch.Tensor):
         """The same through fused.TrainableLinear, on rows padded to a multiple of fused.ROW_BLOCK, so
