@@ -370,10 +370,13 @@ def test_stage_relations_know_when_they_keep_every_relation_in_order():
     particles = torch.tensor([True, True, True, False])
     every = StageRelations.of(torch.stack([sender, sorted_receivers]), particles)
     assert every.in_order and torch.equal(every.order, torch.arange(5))
+    features = torch.arange(10.0).reshape(5, 2)
+    assert every.ordered(features) is features  # no gather
     some = StageRelations.of(torch.stack([sender, torch.tensor([0, 3, 1, 2, 2])]), particles)  # one to node 3
     assert not some.in_order and torch.equal(some.order, torch.tensor([0, 2, 3, 4]))
     unsorted = StageRelations.of(torch.stack([sender, torch.tensor([2, 0, 1, 0, 2])]), particles)
     assert not unsorted.in_order and torch.equal(unsorted.order, torch.tensor([1, 3, 2, 0, 4]))
+    torch.testing.assert_close(unsorted.ordered(features), features[[1, 3, 2, 0, 4]], rtol=0, atol=0)
 
 
 def test_fused_effect_sums_match_the_plain_gather_and_scatter():

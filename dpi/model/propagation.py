@@ -74,6 +74,11 @@ class StageRelations:
         start = torch.cat([counts.new_zeros(1), counts.cumsum(0)])
         return cls(receiver_nodes, sender_nodes, receiver, sender, order, start, in_order)
 
+    def ordered(self, per_relation: torch.Tensor) -> torch.Tensor:
+        """Rows of a per-relation input in the stage's order (the input itself where in_order).
+        Shapes: (E_all, d) -> (E, d)."""
+        return per_relation if self.in_order else per_relation.index_select(0, self.order)
+
 
 class PropagationStage(MessagePassing):
     """Multi-step propagation over one stage's relations (Li et al. 2019, Sec. 3).
@@ -131,19 +136,18 @@ class PropagationStage(MessagePassing):
     def _relation_term(self, relation_features: torch.Tensor, stage: StageRelations, w_code: torch.Tensor):
         """W_c c_ij + b with c_ij = f_R(r_ij), over the stage's relations in its order.
         Shapes: (E_all, relation_dim) -> (E, effect), or more rows with a gradient on a CPU."""
-        bias, order = self.relation_propagator.bias, stage.order
+        bias = self.relation_propagator.bias
         if fused.usable(relation_features):
-            rows = relation_features if stage.in_order else relation_features.index_select(0, order)
+            rows = stage.ordered(relation_features)
             # in chunks, whose activations stay in cache (1.25x on 300-wide paper-size encoders), each
             # written into its rows of the result; float32 for the effect sums (bf16 under autocast)
             term = rows.new_empty(len(rows), len(bias), dtype=torch.float32)
             for part, out in zip(rows.split(RELATION_CHUNK), term.split(RELATION_CHUNK)):
                 fused.linear(self.relation_encoder(part), w_code, bias, relu=False, out=out)
             return term
-        if len(order) and fused.trainable_usable(relation_features):
-            return self._trainable_relation_term(relation_features, order, w_code)
-        rows = relation_features if stage.in_order else relation_features.index_select(0, order)
-        return torch.addmm(bias, self.relation_encoder(rows), w_code.T)
+        if len(stage.order) and fused.trainable_usable(relation_features):
+            return self._trainable_relation_term(relation_features, stage.order, w_code)
+        return torch.addmm(bias, self.relation_encoder(stage.ordered(relation_features)), w_code.T)
 
     def _trainable_relation_term(self, relation_features: torch.Tensor, order: torch.Tensor, w_code: torch.Tensor):
         """The same through fused.TrainableLinear, on rows padded to a multiple of fused.ROW_BLOCK, so
