@@ -113,6 +113,17 @@ def table(per_episode: list[list[Errors]], points: np.ndarray) -> list[str]:
     return lines
 
 
+def grip_planner(checkpoint: Path, grips: int):
+    """A RiceGrip checkpoint's env config and a Planner for `grips` consecutive grips with its model."""
+    task = load_task(checkpoint)
+    env = OmegaConf.create(dict(task.hparams.env))
+    if env.name != "ricegrip":
+        raise SystemExit(f"--checkpoint {checkpoint}: a {env.name} checkpoint; this measures RiceGrip")
+    model = task.model
+    control = GripControl(env, grips=grips)
+    return env, Planner(model, GraphBuilder(model.scene, **model.graph_settings), control, PlanSettings())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--checkpoint", type=Path, required=True)
@@ -122,13 +133,8 @@ def main() -> None:
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     setup_process(args.threads)
-    task = load_task(args.checkpoint)
-    env = OmegaConf.create(dict(task.hparams.env))
-    if env.name != "ricegrip":
-        raise SystemExit(f"--checkpoint {args.checkpoint}: a {env.name} checkpoint; this measures RiceGrip")
-    model = task.model
-    control = GripControl(env, grips=1)
-    planner = Planner(model, GraphBuilder(model.scene, **model.graph_settings), control, PlanSettings())
+    env, planner = grip_planner(args.checkpoint, grips=1)
+    control = planner.control
     points = np.linspace(0.0, 1.0, args.values)
     per_episode = [episode_errors(k, env, planner, control, points) for k in tqdm(range(args.episodes), "episodes")]
     command = (
