@@ -7,8 +7,11 @@ batch size, for trained checkpoints, in one process.
 Each checkpoint's env simulates `--rollouts` fresh scenes (seeds 2000+i, the env's sampler); each is
 cut to its first `--steps` steps. Every batch size rolls all of them out (`dpi.rollout.rollout_models`,
 `batch` at a time), in interleaved passes (the median of `--repeats` kept), graph building and model
-timed apart; at each of `--threads` (speed-ups against one at a time at the same thread count). With
-`--out` the table replaces the `batched_rollouts` section of that Markdown file.
+timed apart; at each of `--threads` (speed-ups against one at a time at the same thread count).
+*Floor*: the matrix products of each batch's first model step, each timed alone (step_speed.py's
+floor), per rollout step; *at most*: one at a time's whole step over that floor, the most a batch that
+did only its products could gain. With `--out` the table replaces the `batched_rollouts` section of
+that Markdown file.
 """
 
 from __future__ import annotations
@@ -19,10 +22,13 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
 from hydra import compose, initialize_config_dir
+from step_speed import floor_ms  # its sibling script (benchmarks/ is on the path when run)
 
 from dpi.entry import setup_process
 from dpi.graph.builder import GraphBuilder
+from dpi.model.flops import step_products
 from dpi.provenance import provenance, replace_section
 from dpi.rollout import StepTimer, rollout_models
 from dpi.sim.scenes import SCENES
@@ -53,6 +59,7 @@ def measure(ckpt: Path, count: int, steps: int, batches: list[int], repeats: int
     rows = []
     for batch in batches:
         total, graph, net = (statistics.median(x) for x in zip(*seconds[batch][1:]))
+        floor = first_step_floor(model, builder, rollouts, batch)
         rows.append(
             {
                 "env": model.scene.name,
@@ -61,12 +68,28 @@ def measure(ckpt: Path, count: int, steps: int, batches: list[int], repeats: int
                 "total": total,
                 "graph": graph,
                 "model": net,
+                "floor_ms": floor,
             }
         )
     base = rows[0]["total"]
     for row in rows:
         row["speedup"] = base / row["total"]
+        row["at_most"] = 1000 * base / row["steps"] / row["floor_ms"]
     return rows
+
+
+def first_step_floor(model, builder: GraphBuilder, rollouts: list, batch: int) -> float:
+    """Milliseconds of the products of each batch's first model step, timed alone, per rollout step."""
+    graphs = []
+    hook = model.register_forward_pre_hook(lambda _, inputs: graphs.append(inputs[0]))
+    try:
+        for first in range(0, len(rollouts), batch):
+            part = [r.first_frames(model.scene.history + 2) for r in rollouts[first : first + batch]]
+            rollout_models(model, builder, part, model.scene.dt)
+    finally:
+        hook.remove()
+    with torch.no_grad():
+        return sum(floor_ms(step_products(model, graph), torch.device("cpu")) for graph in graphs) / len(rollouts)
 
 
 def main() -> None:
@@ -81,8 +104,8 @@ def main() -> None:
     args = parser.parse_args()
     lines = [
         "| env | threads | rollouts at once | rollout steps per s | graph ms per step | model ms per step "
-        "| vs one at a time |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| floor ms per step | vs one at a time | at most |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     print("\n".join(lines), flush=True)
     for threads in args.threads:
@@ -92,7 +115,8 @@ def main() -> None:
                 per_step = [1000 * r[part] / r["steps"] for part in ("graph", "model")]
                 line = (
                     f"| {r['env']} | {threads} | {r['batch']} | {r['steps'] / r['total']:.0f} | "
-                    f"{per_step[0]:.2f} | {per_step[1]:.2f} | {r['speedup']:.2f}x |"
+                    f"{per_step[0]:.2f} | {per_step[1]:.2f} | {r['floor_ms']:.2f} | {r['speedup']:.2f}x | "
+                    f"{r['at_most']:.2f}x |"
                 )
                 lines.append(line)
                 print(line, flush=True)

@@ -9,7 +9,8 @@ CPU recipe's) with `--model-args` on top; beside it the same weights with `impl=
 per-relation computation) and with `precision=bf16`, timed alternately on the same graphs. The floor
 is the step's matrix products (`dpi.model.flops`), each timed alone in float32 at its shape and thread
 count, by the faster of `torch.mm` and oneDNN's linear (on a CPU); the reference's operations are
-counted by `torch.utils.flop_counter`. Prints a Markdown table per thread count.
+counted by `torch.utils.flop_counter`. *reference / floor*: the most that any float32 path doing the
+fast path's products could gain over the reference. Prints a Markdown table per thread count.
 """
 
 from __future__ import annotations
@@ -146,8 +147,8 @@ def main() -> None:
     print(f"model settings: {model_args or 'defaults'}")
     header = [
         "| env | particles | relations | graph ms | fast ms | reference ms | reference / fast | bf16 ms | "
-        "GFLOP | reference GFLOP | floor ms | fast / floor | threads |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "GFLOP | reference GFLOP | floor ms | fast / floor | reference / floor | threads |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     lines = list(header)
     print("\n".join(lines), flush=True)
@@ -159,7 +160,7 @@ def main() -> None:
                 f"| {r['env']} | {r['particles']} | {r['relations']} | {r['graph_ms']:.1f} | {r['model_ms']:.1f} | "
                 f"{r['reference_ms']:.1f} | {r['reference_ms'] / r['model_ms']:.2f}x | {r['bf16_ms']:.1f} | "
                 f"{r['gflop']:.2f} | {r['reference_gflop']:.2f} | {r['floor_ms']:.1f} | "
-                f"{r['model_ms'] / r['floor_ms']:.2f}x | {r['threads']} |"
+                f"{r['model_ms'] / r['floor_ms']:.2f}x | {r['reference_ms'] / r['floor_ms']:.2f}x | {r['threads']} |"
             )
             print(lines[-1], flush=True)
     if args.out:

@@ -8,7 +8,7 @@ needed (rollouts, evaluation, control's random shooting), and the second in trai
   (`torch.ops.mkldnn._linear_pointwise`, the op inductor emits on CPU); on few float32 rows torch's
   own product and an in-place ReLU, which run faster there;
 - `effect_sums`: per receiver, the sum of relu(relation term + receiver term + sender term) over its
-  relations in one pass (numba, rows in parallel over the torch thread count; relations sorted by
+  relations in one pass (numba, blocks of receivers in parallel over the torch thread count; relations sorted by
   receiver, so no two threads write one row), with its backward in one pass too (training uses it).
 
 `usable(x)` says when the linear applies (CPU, float32, or bf16 where oneDNN has bf16 products; no
@@ -27,6 +27,7 @@ import os
 import threading
 
 import numba
+import numpy as np
 import torch
 from numba import njit, prange
 
@@ -114,16 +115,23 @@ class TrainableLinear(torch.autograd.Function):
         return grad_x, grad_weight, grad_bias, None
 
 
+EFFECT_BLOCK = 64  # receivers per parallel task
+
+
 def _effect_sums(relation_term, receiver_term, sender_term, start, sender, out):
-    for r in prange(receiver_term.shape[0]):
-        for f in range(out.shape[1]):  # out comes uninitialised: one pass less than zeros
-            out[r, f] = 0.0
-        for e in range(start[r], start[r + 1]):
-            s = sender[e]
-            for f in range(out.shape[1]):
-                effect = relation_term[e, f] + receiver_term[r, f] + sender_term[s, f]
-                if effect > 0:
-                    out[r, f] += effect
+    receivers = receiver_term.shape[0]
+    for block in prange((receivers + EFFECT_BLOCK - 1) // EFFECT_BLOCK):
+        # a receiver's sum in a row of its own, which LLVM keeps apart from the inputs (out's row, which
+        # might alias them, was loaded and stored per relation: 1.7x slower at one thread, no gain at two)
+        total = np.empty(out.shape[1], dtype=out.dtype)
+        for r in range(block * EFFECT_BLOCK, min(receivers, (block + 1) * EFFECT_BLOCK)):
+            total[:] = 0.0
+            receiver_row = receiver_term[r]
+            for e in range(start[r], start[r + 1]):
+                relation_row, sender_row = relation_term[e], sender_term[sender[e]]
+                for f in range(total.shape[0]):
+                    total[f] += max(relation_row[f] + receiver_row[f] + sender_row[f], 0.0)
+            out[r] = total
 
 
 # one compiled kernel per way of running: numba's thread launch costs about 0.5 ms per call
