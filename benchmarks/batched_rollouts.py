@@ -78,7 +78,7 @@ def measure(ckpt: Path, count: int, steps: int, batches: list[int], repeats: int
     return rows
 
 
-def first_step_floor(model, builder: GraphBuilder, rollouts: list, batch: int) -> float:
+def first_step_floor(model: torch.nn.Module, builder: GraphBuilder, rollouts: list, batch: int) -> float:
     """Milliseconds of the products of each batch's first model step, timed alone, per rollout step."""
     graphs = []
     hook = model.register_forward_pre_hook(lambda _, inputs: graphs.append(inputs[0]))

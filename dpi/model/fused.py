@@ -8,8 +8,9 @@ needed (rollouts, evaluation, control's random shooting), and the second in trai
   (`torch.ops.mkldnn._linear_pointwise`, the op inductor emits on CPU); on few float32 rows torch's
   own product and an in-place ReLU, which run faster there;
 - `effect_sums`: per receiver, the sum of relu(relation term + receiver term + sender term) over its
-  relations in one pass (numba, blocks of receivers in parallel over the torch thread count; relations sorted by
-  receiver, so no two threads write one row), with its backward in one pass too (training uses it).
+  relations in one pass (numba, blocks of receivers in parallel over the torch thread count;
+  relations sorted by receiver, so no two threads write one row), with its backward in one pass too
+  (training uses it).
 
 `usable(x)` says when the linear applies (CPU, float32, or bf16 where oneDNN has bf16 products; no
 gradient), `effect_sums_usable` when the effect sums do (CPU, float32 or float64); otherwise callers
@@ -122,7 +123,7 @@ def _effect_sums(relation_term, receiver_term, sender_term, start, sender, out):
     receivers = receiver_term.shape[0]
     for block in prange((receivers + EFFECT_BLOCK - 1) // EFFECT_BLOCK):
         # a receiver's sum in a row of its own, which LLVM keeps apart from the inputs (out's row, which
-        # might alias them, was loaded and stored per relation: 1.7x slower at one thread, no gain at two)
+        # might alias them, was loaded and stored again per relation: 1.6x slower at one thread)
         total = np.empty(out.shape[1], dtype=out.dtype)
         for r in range(block * EFFECT_BLOCK, min(receivers, (block + 1) * EFFECT_BLOCK)):
             total[:] = 0.0
