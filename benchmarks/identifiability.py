@@ -54,8 +54,8 @@ class Errors:
     one_step: np.ndarray  # (V,) MSE
 
 
-def episode_errors(k: int, env, planner: Planner, control: GripControl, points: np.ndarray) -> list[Errors]:
-    model, builder = planner.model, planner.builder
+def episode_errors(k: int, env, planner: Planner, points: np.ndarray) -> list[Errors]:
+    model, builder, control = planner.model, planner.builder, planner.control
     history = model.scene.history
     rng = np.random.default_rng(100 + k)
     start = control.start(rng)
@@ -134,9 +134,8 @@ def main() -> None:
     args = parser.parse_args()
     setup_process(args.threads)
     env, planner = grip_planner(args.checkpoint, grips=1)
-    control = planner.control
     points = np.linspace(0.0, 1.0, args.values)
-    per_episode = [episode_errors(k, env, planner, control, points) for k in tqdm(range(args.episodes), "episodes")]
+    per_episode = [episode_errors(k, env, planner, points) for k in tqdm(range(args.episodes), "episodes")]
     command = (
         f"python benchmarks/identifiability.py --checkpoint <checkpoint> --episodes {args.episodes} "
         f"--values {args.values}"

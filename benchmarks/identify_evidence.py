@@ -24,12 +24,12 @@ from identifiability import grip_planner  # its sibling script (benchmarks/ is o
 from tqdm import tqdm
 
 from dpi.control.methods import Planner
-from dpi.control.scenes import GripControl
 from dpi.entry import setup_process
 
 
-def episode_errors(k: int, planner: Planner, control: GripControl) -> dict[str, list[list[float]]]:
+def episode_errors(k: int, planner: Planner) -> dict[str, list[list[float]]]:
     """{"guess": [error per parameter], "last": [per grip: ...], "every": [per grip: ...]}."""
+    control = planner.control
     rng = np.random.default_rng(1000 + k)
     episode = control.start(rng)
     plan = control.sample(episode, rng, 1)[0]
@@ -57,7 +57,7 @@ def main() -> None:
     setup_process(args.threads)
     _, planner = grip_planner(args.checkpoint, grips=3)
     episodes = range(args.first, args.first + args.episodes)
-    runs = [episode_errors(k, planner, planner.control) for k in tqdm(episodes, "episodes")]
+    runs = [episode_errors(k, planner) for k in tqdm(episodes, "episodes")]
     names = [name for name, _, _ in planner.model.scene.physical_params]
     print(json.dumps({"parameters": names, "guess": np.mean([r["guess"] for r in runs], 0).round(3).tolist()}))
     for grip in range(len(runs[0]["last"])):
