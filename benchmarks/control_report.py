@@ -1,151 +1,22 @@
-"""The control results as docs: per env and method the Chamfer distance to the target (mean and std
-over episodes), planning seconds per executed step, model and simulator steps; rs_to_id's estimates
-against the truth; a picture of an episode; and, with --timing, random shooting's 20 candidates rolled
-out as one batch against one after another, in one process.
+"""The control results as docs: per env and method the Chamfer distance to the target, planning time,
+model and simulator steps, rs_to_id's estimates, a picture of an episode; with --timing, random
+shooting's 20 candidates as one batch against one after another (dpi/bench/control_report.py).
 
-    python benchmarks/control_report.py [--runs <dpi.control run dir> ...] [--timing <ckpt> ...]
-                                        [--threads 1 2] [--out docs/control.md] [--section control]
+    python benchmarks/control_report.py [--runs <run dir> ...] [--timing <ckpt> ...] [--threads 1 2]
+        [--out docs/control.md] [--section control]
 
-Runs of one env (split by control.first_episode) are pooled. With --out the tables replace the
-`--section` section of that Markdown file (the pictures go to docs/figures/<section>/) and the
-timing table the `--timing-section` one (control_batch), at each of `--threads`.
+With --out the tables replace the `--section` section of that Markdown file (the pictures go to
+docs/figures/<section>/) and the timing table the `--timing-section` one, at each of `--threads`.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import shutil
-import statistics
-import time
-from collections import defaultdict
 from pathlib import Path
 
-import numpy as np
-import torch
-from omegaconf import OmegaConf
-
-from dpi.control.methods import Planner, PlanSettings
-from dpi.control.scenes import control_for
+from dpi.bench.control_report import method_sections, timing_table
 from dpi.entry import setup_process
-from dpi.graph.builder import GraphBuilder
 from dpi.provenance import provenance, replace_section
-from tasks.checkpoints import load_task
-
-
-def read_runs(runs: list[Path]) -> dict[str, dict]:
-    """env -> {"episodes": [...], "commands": [...], "dirs": [...]}, from each run's episodes.jsonl."""
-    pooled: dict[str, dict] = defaultdict(lambda: {"episodes": [], "commands": [], "dirs": []})
-    for run in runs:
-        cfg = OmegaConf.load(run / ".hydra" / "config.yaml")
-        overrides = OmegaConf.load(run / ".hydra" / "overrides.yaml")
-        entry = pooled[str(cfg.env.name)]
-        entry["episodes"] += [json.loads(line) for line in (run / "episodes.jsonl").read_text().splitlines()]
-        # the checkpoint's path is the user's own: name what it is instead
-        kept = [
-            "ckpt=<run>/checkpoints/best.ckpt" if o.startswith("ckpt=") else o
-            for o in overrides
-            if not o.startswith(("paths.", "hydra."))
-        ]
-        entry["commands"].append("python -m dpi.control " + " ".join(kept))
-        entry["dirs"].append(run)
-    return pooled
-
-
-def method_table(episodes: list[dict]) -> list[str]:
-    methods = list(episodes[0]["methods"])
-    lines = [
-        "| method | Chamfer distance | ± std | plan seconds per executed step | model steps | simulator steps |",
-        "| --- | --- | --- | --- | --- | --- |",
-    ]
-    for method in methods:
-        runs = [e["methods"][method] for e in episodes]
-        chamfer = [r["chamfer"] for r in runs]
-        lines.append(
-            f"| {method} | {np.mean(chamfer):.4f} | {np.std(chamfer):.4f} | "
-            f"{np.mean([r['plan_seconds_per_step'] for r in runs]):.2f} | "
-            f"{np.mean([r['model_steps'] for r in runs]):.0f} | {np.mean([r['sim_steps'] for r in runs]):.0f} |"
-        )
-    return lines
-
-
-def identification_table(episodes: list[dict], ranges: dict[str, tuple[float, float]]) -> list[str]:
-    """Per parameter: the mean absolute error of the final estimate and of the starting guess (the
-    middle of the range), as a fraction of the range."""
-    lines = ["| parameter | estimate error | starting guess error | episodes |", "| --- | --- | --- | --- |"]
-    for name, (low, high) in ranges.items():
-        truth = np.array([e["truth"][name] for e in episodes])
-        estimate = np.array([e["methods"]["rs_to_id"]["estimate"][name] for e in episodes])
-        guess = (low + high) / 2
-        span = high - low
-        lines.append(
-            f"| {name} | {np.abs(estimate - truth).mean() / span:.3f} | "
-            f"{np.abs(guess - truth).mean() / span:.3f} | {len(episodes)} |"
-        )
-    return lines
-
-
-def time_candidates(ckpt: Path, repeats: int) -> dict:
-    """Random shooting's candidate rollouts over the whole horizon: one batch against one by one."""
-    task = load_task(ckpt)
-    env = OmegaConf.create(dict(task.hparams.env))
-    control = control_for(
-        env, OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "control_env" / f"{env.name}.yaml")
-    )
-    model = task.model
-    planner = Planner(model, GraphBuilder(model.scene, **model.graph_settings), control, PlanSettings())
-    episode = control.start(np.random.default_rng(0))
-    structure = planner.structure(episode)
-    plans = control.sample(episode, np.random.default_rng(1), 20)
-    params = planner.true_params(episode)
-    seconds = {1: [], 20: []}
-    with torch.no_grad():
-        for _ in range(repeats):
-            for batch in (1, 20):
-                planner.settings.batch = batch
-                began = time.perf_counter()
-                planner.final_positions(episode, structure, plans, params)
-                seconds[batch].append(time.perf_counter() - began)
-    steps = control.steps_left(episode)
-    one, batched = statistics.median(seconds[1]), statistics.median(seconds[20])
-    return {"env": env.name, "steps": steps, "particles": len(episode.x), "one": one, "batched": batched}
-
-
-def method_sections(runs: list[Path], figures: Path | None, section: str) -> list[str]:
-    """Per env: its commands, the method table, rs_to_id's estimates, a picture of its first episode."""
-    body = []
-    for env, entry in sorted(read_runs(runs).items()):
-        episodes = entry["episodes"]
-        body += [f"### {env}: {len(episodes)} episodes", "", *[f"- `{c}`" for c in entry["commands"]], ""]
-        body += method_table(episodes) + [""]
-        if "rs_to_id" in episodes[0]["methods"]:
-            cfg = OmegaConf.load(entry["dirs"][0] / ".hydra" / "config.yaml")
-            ranges = {name: tuple(bounds) for name, bounds in cfg.env.physical_params.items()}
-            body += ["rs_to_id's parameter estimates (mean absolute error over episodes, fractions of the range):", ""]
-            body += identification_table(episodes, ranges) + [""]
-        picture = entry["dirs"][0] / f"episode_{episodes[0]['episode']}.png"
-        if figures and picture.is_file():
-            figures.mkdir(parents=True, exist_ok=True)
-            shutil.copy(picture, figures / f"{env}.png")
-            body += [f"![{env}: start, target and each method's result](figures/{section}/{env}.png)", ""]
-    return body
-
-
-def timing_table(checkpoints: list[Path], threads: list[int], repeats: int) -> list[str]:
-    lines = [
-        "| env | threads | particles | steps | 20 one by one (s) | 20 as one batch (s) | batch speed-up |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
-    ]
-    for count in threads:
-        setup_process(count)
-        for ckpt in checkpoints:
-            t = time_candidates(ckpt, repeats)
-            lines.append(
-                f"| {t['env']} | {count} | {t['particles']} | {t['steps']} | {t['one']:.1f} | {t['batched']:.1f} | "
-                f"{t['one'] / t['batched']:.2f}x |"
-            )
-            print(lines[-1], flush=True)
-    return lines
 
 
 def main() -> None:
@@ -170,12 +41,12 @@ def main() -> None:
         if args.out:
             replace_section(args.out, args.section, text)
     if args.timing:
-        counts = " ".join(map(str, args.threads))
-        command = "python benchmarks/control_report.py --timing <checkpoints>"
-        command += f" --threads {counts} --repeats {args.repeats}"
+        command = (
+            f"python benchmarks/control_report.py --timing <checkpoints> --threads {' '.join(map(str, args.threads))}"
+        )
         lines = timing_table(args.timing, args.threads, args.repeats)
         if args.out:
-            made_by = provenance(command, " and ".join(map(str, args.threads)))
+            made_by = provenance(f"{command} --repeats {args.repeats}", " and ".join(map(str, args.threads)))
             replace_section(args.out, args.timing_section, made_by + "\n\n" + "\n".join(lines))
 
 

@@ -1,15 +1,10 @@
 """rs_to_id's parameter estimator alone, from the last grip's steps (as rs_to_id estimates) against every
-step executed so far.
+step executed so far (dpi.bench.identifiability.estimator_errors).
 
-    python benchmarks/identify_evidence.py --checkpoint <ricegrip run>/checkpoints/best.ckpt
-                                           [--episodes 10] [--first 0]
+    python benchmarks/identify_evidence.py --checkpoint <ricegrip ckpt> [--episodes 10] [--first 0]
 
-Per episode (seeds 1000+k): a fresh cuboid with random parameters, gripped three times (as control's
-RiceGrip episodes) by random grips from control's sampler in the simulator. After each grip `Planner.estimate`
-runs twice from its own previous estimate (the first from the middle of the ranges): on that grip's
-steps, and on every step since the start. Prints per grip the mean absolute error of each estimate
-and of the starting guess, per parameter, in fractions of the range (split runs by --first and pool
-their lines).
+Prints per grip the mean absolute error of each estimate and of the starting guess, per parameter, in
+fractions of the range (split runs by --first and pool their lines).
 """
 
 from __future__ import annotations
@@ -19,34 +14,14 @@ import json
 from pathlib import Path
 
 import numpy as np
-import torch
-from identifiability import grip_planner  # its sibling script (benchmarks/ is on the path when run)
 from tqdm import tqdm
 
-from dpi.control.methods import Planner
+from dpi.bench.identifiability import estimator_errors, grip_planner
 from dpi.entry import setup_process
+from dpi.errors import exit_on_user_error
 
 
-def episode_errors(k: int, planner: Planner) -> dict[str, list[list[float]]]:
-    """{"guess": [error per parameter], "last": [per grip: ...], "every": [per grip: ...]}."""
-    control = planner.control
-    rng = np.random.default_rng(1000 + k)
-    episode = control.start(rng)
-    plan = control.sample(episode, rng, 1)[0]
-    structure, truth = planner.structure(episode), planner.true_params(episode)
-    last = every = torch.full_like(truth, 0.5)
-    errors = {"guess": (last - truth).abs()[0].tolist(), "last": [], "every": []}
-    origin = since = episode.frame + episode.start_frame
-    for point in [*control.replan_points(1), control.grips * control.frames - 1]:
-        plan = control.execute_steps(episode, plan, point - episode.frame)
-        last = planner.estimate(episode, structure, last, since=since)
-        every = planner.estimate(episode, structure, every, since=origin)
-        since = episode.frame + episode.start_frame
-        errors["last"].append((last - truth).abs()[0].tolist())
-        errors["every"].append((every - truth).abs()[0].tolist())
-    return errors
-
-
+@exit_on_user_error
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--checkpoint", type=Path, required=True)
@@ -57,8 +32,8 @@ def main() -> None:
     setup_process(args.threads)
     _, planner = grip_planner(args.checkpoint, grips=3)
     episodes = range(args.first, args.first + args.episodes)
-    runs = [episode_errors(k, planner) for k in tqdm(episodes, "episodes")]
-    names = [name for name, _, _ in planner.model.scene.physical_params]
+    runs = [estimator_errors(k, planner) for k in tqdm(episodes, "episodes")]
+    names = [name for name, _, _ in planner.simulator.scene.physical_params]
     print(json.dumps({"parameters": names, "guess": np.mean([r["guess"] for r in runs], 0).round(3).tolist()}))
     for grip in range(len(runs[0]["last"])):
         means = {way: np.mean([r[way][grip] for r in runs], 0).round(3).tolist() for way in ("last", "every")}

@@ -1,127 +1,18 @@
 """Milliseconds per step and peak memory against particle count: a block of fluid from 1 thousand to
-100 thousand particles, graph building and model apart.
+100 thousand particles, graph building and model apart (dpi/bench/scaling.py says how).
 
-    python benchmarks/scaling.py [--particles 1000 3000 10000 30000 100000] [--threads 1] [--precision float32]
-        [--device cpu|cuda] [--out docs/results.md] [--figure docs/figures/scaling.png]
-
-The block is a jittered cubic lattice at half the neighbour radius (FluidFall's radius, 0.08 m, so
-about 30 neighbours per particle, as in FluidFall's FleX frames), at rest; the model is `paper_fluidfall`
-(paper sizes, original features, random weights), one stage of L = 2 steps. Each size is timed
-(median of `--repeats`; one above 30 thousand particles) after a warm-up step. Peak memory is the
-process's resident-set high-water mark after that size (sizes run in increasing order, so each
-size's own peak); on a GPU, the device memory allocated at most. With `--out` the table replaces the
-`scaling` section of that Markdown file.
+    python benchmarks/scaling.py [--particles 1000 3000 10000 30000 100000] [--threads 1]
+        [--precision float32] [--device cpu|cuda] [--out docs/speed.md] [--figure docs/figures/scaling.png]
 """
 
 from __future__ import annotations
 
 import argparse
-import resource
 import sys
-import textwrap
-import time
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from hydra import compose, initialize_config_dir  # noqa: E402
-from omegaconf import OmegaConf  # noqa: E402
-
-from dpi.entry import setup_process
-from dpi.graph.builder import GraphBuilder  # noqa: E402
-from dpi.model.build import build_model  # noqa: E402
-from dpi.model.flops import step_products  # noqa: E402
-from dpi.provenance import provenance, replace_section  # noqa: E402
-from dpi.scene import Scene  # noqa: E402
-from dpi.state import FrameState  # noqa: E402
-
-CONF = Path(__file__).resolve().parents[1] / "conf"
-
-
-def fluid_block(count: int, spacing: float, rng: np.random.Generator) -> np.ndarray:
-    """`count` points of a jittered cubic lattice, filled row by row. Shapes: -> (count, 3)."""
-    side = int(np.ceil(count ** (1 / 3)))
-    grid = np.stack(np.meshgrid(*[np.arange(side)] * 3, indexing="ij"), -1).reshape(-1, 3)[:count]
-    return (grid + 0.1 * rng.standard_normal(grid.shape)) * spacing + np.array([0.0, spacing, 0.0])
-
-
-def setup(threads: int, precision: str, device: str):
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        cfg = compose("train", overrides=["env=fluidfall", "experiment=paper_fluidfall"])
-    env = OmegaConf.to_container(cfg.env, resolve=True)
-    args = {**OmegaConf.to_container(cfg.model, resolve=True), "precision": precision}
-    unit = {"mean": [0.0] * 3, "std": [1.0] * 3, "count": 1.0}
-    stats = {"position": unit, "velocity": unit}
-    scene = Scene.for_model(env, args)
-    torch.manual_seed(0)
-    setup_process(threads)
-    model = build_model(args, scene, stats).eval().to(device)
-    return model, GraphBuilder(scene, **model.graph_settings), env["neighbor_radius"]
-
-
-def synchronized(device: torch.device) -> float:
-    if device.type == "cuda":
-        torch.cuda.synchronize(device)
-    return time.perf_counter()
-
-
-def measure(model, builder: GraphBuilder, radius: float, count: int, repeats: int) -> dict:
-    positions = fluid_block(count, radius / 2, np.random.default_rng(count))
-    material, instance = np.full(count, int(model.scene.objects[0].material)), np.zeros(count, dtype=np.int64)
-    structure = builder.structure(positions, material, instance, np.zeros(count, dtype=np.int64), None)
-    state = FrameState(
-        positions=torch.as_tensor(positions, dtype=torch.float32),
-        velocities=torch.zeros(count, 1, 3),
-        shape_positions=torch.zeros(0, 3),
-        shape_velocities=torch.zeros(0, 1, 3),
-        shape_quats=torch.zeros(0, 4),
-    )
-    graph_s, model_s = [], []
-    device = next(model.parameters()).device
-    if device.type == "cuda":
-        torch.cuda.reset_peak_memory_stats(device)
-    with torch.no_grad():
-        for _ in range(repeats + 1):
-            started = synchronized(device)
-            graph = builder.graph(structure, state).to(device)  # built on the CPU (grid search), then moved
-            built = synchronized(device)
-            model(graph)
-            graph_s.append(built - started)
-            model_s.append(synchronized(device) - built)
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
-    if device.type == "cuda":
-        peak = torch.cuda.max_memory_allocated(device) / 2**30
-    return {
-        "particles": count,
-        "relations": int(graph.edge_index.shape[1]),
-        "graph_ms": 1000 * float(np.median(graph_s[1:])),
-        "model_ms": 1000 * float(np.median(model_s[1:])),
-        "gflop": sum(p.flops for p in step_products(model, graph)) / 1e9,
-        "peak_gb": peak,
-    }
-
-
-def figure(rows: list[dict], path: Path, title: str) -> None:
-    particles = [r["particles"] for r in rows]
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.loglog(particles, [r["model_ms"] for r in rows], "o-", label="model")
-    ax.loglog(particles, [r["graph_ms"] for r in rows], "s-", label="graph build")
-    first = rows[0]
-    ax.loglog(particles, [first["model_ms"] * p / particles[0] for p in particles], "k:", label="linear from the first")
-    memory = ax.twinx()
-    memory.loglog(particles, [r["peak_gb"] for r in rows], "^--", color="tab:red", label="peak memory")
-    memory.set_ylabel("peak resident memory (GB)", color="tab:red")
-    ax.set_xlabel("particles")
-    ax.set_ylabel("ms per step")
-    ax.legend(loc="upper left", fontsize=8)
-    ax.set_title("\n".join(textwrap.wrap(title, 100)), fontsize=7)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+from dpi.bench.scaling import figure, measure, row, scaling_table, setup
+from dpi.provenance import provenance, replace_section
 
 
 def main() -> None:
@@ -129,32 +20,22 @@ def main() -> None:
     parser.add_argument("--particles", type=int, nargs="+", default=[1000, 3000, 10000, 30000, 100000])
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--precision", default="float32")
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=3, help="timed steps per size (one above 30 thousand)")
     parser.add_argument("--device", default="cpu", help="where the model runs (cpu, cuda)")
     parser.add_argument("--out", type=Path, help="a Markdown file whose scaling section to rewrite")
     parser.add_argument("--figure", type=Path, default=Path("docs/figures/scaling.png"))
     args = parser.parse_args()
-    model, builder, radius = setup(args.threads, args.precision, args.device)
-    lines = [
-        "| particles | relations | graph ms | model ms | model us per relation | GFLOP | GFLOP/s | peak GB |",
-        "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
-    ]
-    print("\n".join(lines), flush=True)
-    rows = []
+    simulator, radius = setup(args.threads, args.precision, args.device)
+    print("\n".join(scaling_table([])), flush=True)
+    results = []
     for count in sorted(args.particles):
-        r = measure(model, builder, radius, count, args.repeats if count <= 30000 else 1)
-        rows.append(r)
-        lines.append(
-            f"| {count} | {r['relations']} | {r['graph_ms']:.1f} | {r['model_ms']:.1f} | "
-            f"{1000 * r['model_ms'] / r['relations']:.2f} | {r['gflop']:.1f} | "
-            f"{r['gflop'] / r['model_ms'] * 1000:.0f} | {r['peak_gb']:.2f} |"
-        )
-        print(lines[-1], flush=True)
+        results.append(measure(simulator, radius, count, args.repeats if count <= 30000 else 1))
+        print("| " + " | ".join(row(results[-1])) + " |", flush=True)
     command = " ".join(["python benchmarks/scaling.py", *sys.argv[1:]])
     made = provenance(command, args.threads)
-    figure(rows, args.figure, made.replace("Made by ", "").replace("`", ""))
+    figure(results, args.figure, made.replace("Made by ", "").replace("`", ""))
     if args.out:
-        replace_section(args.out, "scaling", made + "\n\n" + "\n".join(lines))
+        replace_section(args.out, "scaling", made + "\n\n" + "\n".join(scaling_table(results)))
 
 
 if __name__ == "__main__":

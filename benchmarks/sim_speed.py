@@ -10,15 +10,10 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 
-import numpy as np
-from hydra import compose, initialize_config_dir
-
+from dpi.bench.markdown import table
+from dpi.bench.sim_speed import HEADER, PAPER_ROLLOUTS, measure, row
 from dpi.sim.scenes import SCENES
-
-CONF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "conf")
-PAPER_ROLLOUTS = {"fluidfall": 3000, "boxbath": 3000, "fluidshake": 2000, "ricegrip": 5000}
 
 
 def main() -> None:
@@ -26,30 +21,17 @@ def main() -> None:
     parser.add_argument("--rollouts", type=int, default=3)
     parser.add_argument("--envs", nargs="+", default=list(SCENES))
     args = parser.parse_args()
-    print("| env | particles | frames per rollout | frames per second (1 core) | seconds per rollout |")
-    print("| --- | ---: | ---: | ---: | ---: |")
+    print("\n".join(table(HEADER, [])), flush=True)
     total_seconds = 0.0
     for env in args.envs:
-        with initialize_config_dir(config_dir=os.path.abspath(CONF), version_base="1.3"):
-            cfg = compose("train", overrides=[f"env={env}"])
-        SCENES[env].simulate_rollout(cfg.env, np.random.default_rng(0), 1.0, "numba")  # compile / load cache
-        frames, particles, started = 0, [], time.perf_counter()
-        for seed in range(args.rollouts):
-            rollout = SCENES[env].simulate_rollout(cfg.env, np.random.default_rng(seed + 1), 1.0, "numba")
-            frames += rollout.num_frames
-            particles.append(rollout.num_particles)
-        seconds = time.perf_counter() - started
-        per_rollout = seconds / args.rollouts
-        total_seconds += per_rollout * PAPER_ROLLOUTS[env]
-        print(
-            f"| {env} | {int(np.mean(particles))} | {frames // args.rollouts} | {frames / seconds:.0f} | "
-            f"{per_rollout:.2f} |",
-            flush=True,
-        )
+        r = measure(env, args.rollouts)
+        total_seconds += r["seconds_per_rollout"] * PAPER_ROLLOUTS[env]
+        print("| " + " | ".join(row(r)) + " |", flush=True)
     cores = os.cpu_count() or 1
+    sizes = ", ".join(f"{k} {v}" for k, v in PAPER_ROLLOUTS.items() if k in args.envs)
+    minutes = total_seconds / 60
     print(
-        f"\npaper-sized data sets ({', '.join(f'{k} {v}' for k, v in PAPER_ROLLOUTS.items() if k in args.envs)}): "
-        f"{total_seconds / 60:.1f} core-minutes, {total_seconds / 60 / cores:.1f} minutes on {cores} cores"
+        f"\npaper-sized data sets ({sizes}): {minutes:.1f} core-minutes, {minutes / cores:.1f} minutes on {cores} cores"
     )
 
 

@@ -1,10 +1,10 @@
 """Batches from loader workers in one shared-memory buffer.
 
 A DataLoader worker hands every tensor of its batch to the training process through a shared-memory
-file and file descriptor of its own. A PyG batch holds about fifty (its attributes and their slice
-and increment tables), which cost more than the batch itself: a FluidFall batch of 4 takes 9 ms to
-build and 25 ms to arrive from a worker. Packed, its tensors travel as one buffer and arrive as views
-into it, with the same values, dtypes and shapes.
+file and file descriptor of its own, which for a batch of a dozen or more tensors costs more than the
+batch itself (a collated PyG batch of 4 FluidFall graphs: 9 ms to build, 25 ms to arrive from a
+worker). Packed, its tensors travel as one buffer and arrive as views into it, with the same values,
+dtypes and shapes.
 """
 
 from __future__ import annotations

@@ -16,46 +16,36 @@ import copy
 import multiprocessing
 
 import torch
-from torch_geometric.data import Batch
 
 from dpi.graph.data import ParticleGraph
-from dpi.rollout import predict_positions
-from dpi.state import advance, shape_state
+from dpi.simulator import LearnedSimulator
+from dpi.state import shape_state
 
 LAG = 2  # optimiser steps; at 1 the worker waits on training (RiceGrip's recipe: 5.5 against 6.2 steps/s)
 
 
 @torch.no_grad()
-def pushed_forward(model: torch.nn.Module, dataset, samples: list[tuple[int, int]], steps: list[int]) -> ParticleGraph:
+def pushed_forward(simulator: LearnedSimulator, dataset, samples: list[tuple[int, int]], steps: list[int]):
     """The samples (rollout r, frame t) of `dataset` (a RolloutSamples) as one batch, each built from
-    the model's prediction of frame t made in its `steps` steps from the true frame t - steps (or from
-    the first frame a sample can start from); targets stay the true frame t + 1."""
-    builder, dt, history = dataset.builder, model.scene.dt, dataset.history
+    the simulator's prediction of frame t made in its `steps` steps from the true frame t - steps (or
+    from the first frame a sample can start from); targets stay the true frame t + 1."""
+    history, dt = dataset.history, simulator.scene.dt
     starts = [max(t - k, history) for (_, t), k in zip(samples, steps)]
-    states = [dataset.states(r, start)[0] for (r, _), start in zip(samples, starts)]
-    for k in range(max(steps, default=0)):
-        moving = [i for i, ((_, t), start) in enumerate(zip(samples, starts)) if start + k < t]
-        if not moving:
-            break
-        graphs, counts = [], []
-        for i in moving:
-            structure, params = dataset.static(samples[i][0])
-            graphs.append(builder.graph(structure, states[i], params=params))
-            counts.append(structure.num_particles)
-        actual, rest = predict_positions(model, Batch.from_data_list(graphs), like=states[moving[0]].positions)
-        actual = actual.split(counts)
-        rest = rest.split(counts) if rest is not None else [None] * len(moving)
-        for j, i in enumerate(moving):
-            rollout, frame = samples[i][0], starts[i] + k + 1
-            shapes = shape_state(dataset.frames(rollout), frame, history, dt)
-            states[i] = advance(states[i], actual[j], rest[j], shapes, dt)
-    graphs = []
-    for (rollout, t), state in zip(samples, states):
-        structure, params = dataset.static(rollout)
-        graphs.append(
-            builder.graph(structure, state, dataset.states(rollout, t)[1], rollout=rollout, frame=t, params=params)
-        )
-    return Batch.from_data_list(graphs)
+    statics = [dataset.static(r) for r, _ in samples]
+    structures = [structure for structure, _ in statics]
+    params = torch.cat([p for _, p in statics])
+
+    def shapes_at(i: int, k: int):
+        return shape_state(dataset.frames(samples[i][0]), starts[i] + k, history, dt)
+
+    states = simulator.unroll(
+        structures,
+        [dataset.states(r, start)[0] for (r, _), start in zip(samples, starts)],
+        params,
+        [t - start for (_, t), start in zip(samples, starts)],
+        shapes_at,
+    )
+    return dataset.batch_of(samples, states)
 
 
 class WeightSnapshots:
@@ -116,6 +106,7 @@ class Pushforward:
 
     def __init__(self, model: torch.nn.Module, dataset, max_steps: int, seed: int, in_workers: bool):
         self.model = copy.deepcopy(model).requires_grad_(False)
+        self.simulator = LearnedSimulator(self.model, dataset.builder)
         self.snapshots = WeightSnapshots(model)
         self.dataset, self.max_steps, self.seed, self.in_workers = dataset, int(max_steps), int(seed), in_workers
 
@@ -124,7 +115,7 @@ class Pushforward:
         self.snapshots.load_into(self.model, epoch, max(position - LAG, 0), wait=self.in_workers)
         draws = torch.Generator().manual_seed(hash((self.seed, epoch, position)))
         steps = torch.randint(0, self.max_steps + 1, (len(items),), generator=draws).tolist()
-        batch = pushed_forward(self.model, self.dataset, [(r, t) for _, _, r, t in items], steps)
+        batch = pushed_forward(self.simulator, self.dataset, [(r, t) for _, _, r, t in items], steps)
         batch.epoch, batch.position = epoch, position
         return batch
 

@@ -8,11 +8,11 @@ from typing import Any
 import lightning.pytorch as pl
 import torch
 from torch.utils.data import DataLoader, Dataset, Sampler
-from torch_geometric.loader.dataloader import Collater
 
 from datamodules.packing import PackInWorkers, UnpackingDataLoader
 from datamodules.pushforward import Pushforward
 from dpi.errors import RolloutFileError
+from dpi.graph.batched import StructureBatch, build_batch
 from dpi.graph.builder import GraphBuilder, RolloutStructure
 from dpi.graph.data import ParticleGraph
 from dpi.graph.neighbors import DEFAULT_BACKEND
@@ -60,10 +60,32 @@ class RolloutSamples(Dataset):
         return self.static(rollout)[0]
 
     def __getitem__(self, item: int) -> ParticleGraph:
-        rollout, t = self.index[item]
-        state, target = self.states(rollout, t)
-        structure, params = self.static(rollout)
-        return self.builder.graph(structure, state, target, rollout=rollout, frame=t, params=params)
+        """Sample `item` as a graph of its own (a dataset item, which `Batch.from_data_list` collates)."""
+        return self.batch_of([self.index[item]], collated=False)
+
+    def batch_of(
+        self, samples: list[tuple[int, int]], states: list[FrameState] | None = None, collated: bool = True
+    ) -> ParticleGraph:
+        """Samples (rollout r, frame t) as one batch built together, with the true states at t + 1 as
+        targets; from `states` (one per sample, e.g. pushed forward) instead of the true states at t
+        where given."""
+        pairs = [self.states(r, t) for r, t in samples]
+        states = [now for now, _ in pairs] if states is None else states
+        statics = [self.static(r) for r, _ in samples]
+        graph_attrs = {"rollout": [r for r, _ in samples], "frame": [t for _, t in samples]}
+        if collated:
+            graph_attrs = {key: torch.tensor(values) for key, values in graph_attrs.items()}
+        else:
+            graph_attrs = {key: values[0] for key, values in graph_attrs.items()}
+        return build_batch(
+            self.builder,
+            StructureBatch.of([structure for structure, _ in statics]),
+            states,
+            torch.cat([params for _, params in statics]),
+            [after for _, after in pairs],
+            collated=collated,
+            **graph_attrs,
+        )
 
     def frames(self, rollout: int) -> StoredRollout:
         rf, i = self.rollouts.locate(rollout)
@@ -72,6 +94,16 @@ class RolloutSamples(Dataset):
     def states(self, rollout: int, t: int) -> tuple[FrameState, FrameState]:
         """The state at t (with H past velocities) and the state at t + 1."""
         return read_states(self.frames(rollout), t, self.history, self.rollouts.dt, self.builder.scene.has_plastic)
+
+
+class TrueBatches:
+    """A loader's collate function without pushforward: sample numbers of a RolloutSamples as one batch."""
+
+    def __init__(self, samples: RolloutSamples):
+        self.samples = samples
+
+    def __call__(self, items: list[int]) -> ParticleGraph:
+        return self.samples.batch_of([self.samples.index[i] for i in items])
 
 
 class EpochShuffle(Sampler[int]):
@@ -172,7 +204,7 @@ class RolloutDataModule(pl.LightningDataModule):
                 dataset.static(0)
                 dataset.rollouts.close()  # reopened in each worker
 
-    def _loader(self, items: Dataset, collate: Callable[[list], Any], sampler: Sampler | None) -> DataLoader:
+    def _loader(self, items: Dataset | range, collate: Callable[[list], Any], sampler: Sampler | None) -> DataLoader:
         """Batches of `items` made by `collate`, in the workers where there are any (one buffer each)."""
         return UnpackingDataLoader(
             items,
@@ -194,11 +226,12 @@ class RolloutDataModule(pl.LightningDataModule):
     def train_dataloader(self) -> DataLoader:
         dataset = self.datasets["train"]
         if self.pushforward is None:
-            return self._loader(dataset, Collater(dataset), EpochShuffle(len(dataset), self.seed, self.num_workers > 0))
+            sampler = EpochShuffle(len(dataset), self.seed, self.num_workers > 0)
+            return self._loader(range(len(dataset)), TrueBatches(dataset), sampler)
         # keyed samples, so the same pushforward steps are drawn whatever the workers
         sampler = EpochShuffle(len(dataset), self.seed, persistent_workers=False, tagged=True)
         return self._loader(SampleKeys(dataset, self.batch_size), self.pushforward, sampler)
 
     def val_dataloader(self) -> DataLoader:
         dataset = self.datasets["valid"]
-        return self._loader(dataset, Collater(dataset), sampler=None)
+        return self._loader(range(len(dataset)), TrueBatches(dataset), sampler=None)

@@ -12,25 +12,23 @@ from omegaconf import OmegaConf
 from tqdm import tqdm
 
 from dpi.errors import UserError
-from dpi.graph.builder import GraphBuilder
 from dpi.io.flex import import_rollout, rollout_dirs
 from dpi.io.rollouts import Rollout, RolloutSet, split_paths
 from dpi.metrics import rollout_metrics
-from dpi.rollout import StepTimer, model_device, rollout_models
 from dpi.scene import Scene
 from dpi.sim.scenes import shape_extents_of
+from dpi.simulator import LearnedSimulator, StepTimer, model_device
 
 
 def evaluate_split(
-    model: torch.nn.Module,
-    builder: GraphBuilder,
+    simulator: LearnedSimulator,
     rollouts: RolloutSet | Sequence[Rollout],
     max_rollouts: int | None = None,
     progress: bool = True,
     batch: int = 1,
 ) -> dict:
     """Open-loop rollouts of every rollout (or the first `max_rollouts`), `batch` at a time advanced
-    together (`rollout_models`): mean and std over rollouts of each metric, the per-rollout rollout MSE,
+    together (`LearnedSimulator.rollout`): mean and std over rollouts of each metric, the per-rollout rollout MSE,
     and the time per step."""
     count = len(rollouts) if max_rollouts is None else min(int(max_rollouts), len(rollouts))
     timer = StepTimer()
@@ -40,7 +38,7 @@ def evaluate_split(
         indices = range(first, min(first + batch, count))
         chosen = [nth_rollout(rollouts, i) for i in indices]
         where = [f"rollout {i}" for i in indices]
-        for rollout, predicted in zip(chosen, rollout_models(model, builder, chosen, builder.scene.dt, where, timer)):
+        for rollout, predicted in zip(chosen, simulator.rollout(chosen, where, timer)):
             per_rollout.append(rollout_metrics(predicted.positions, rollout.positions, rollout.material))
         bar.update(len(chosen))
     bar.close()
@@ -56,7 +54,7 @@ def evaluate_split(
         model_ms_per_step=1000 * timer.model_seconds / steps,
         relations_per_step=timer.relations / steps,
         threads=torch.get_num_threads(),
-        device=str(model_device(model)[0]),
+        device=str(model_device(simulator.model)[0]),
     )
     return result
 

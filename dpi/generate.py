@@ -14,7 +14,7 @@ from dpi.errors import exit_on_user_error
 from dpi.sim.generation import generate
 
 
-@hydra.main(config_path="../conf", config_name="generate", version_base="1.3")
+@hydra.main(config_path="pkg://dpi.conf", config_name="generate", version_base="1.3")
 @exit_on_user_error
 def main(cfg: DictConfig) -> None:
     output_dir(cfg)

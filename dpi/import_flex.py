@@ -15,7 +15,7 @@ from dpi.io.flex import run_import
 from dpi.sim.scenes import shape_extents_of
 
 
-@hydra.main(config_path="../conf", config_name="import_flex", version_base="1.3")
+@hydra.main(config_path="pkg://dpi.conf", config_name="import_flex", version_base="1.3")
 @exit_on_user_error
 def main(cfg: DictConfig) -> None:
     finish(cfg, run_import(cfg, shape_extents_of(cfg.env.name)))

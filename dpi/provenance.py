@@ -48,12 +48,39 @@ def shown_command(script: str, placeholders: dict[str, str], other: Callable[[st
     return " ".join(["python", script, *shown])
 
 
+PROSE_WIDTH = 120  # characters per line of prose in docs/ (tables, code and a lone command may be longer)
+
+
+def wrap_prose(text: str, width: int = PROSE_WIDTH) -> str:
+    """Markdown with its prose lines (and list items) filled to `width`; tables, headings, images and
+    code blocks as they are. An inline code span is never split, so a command stays on one line."""
+    out, code = [], False
+    for line in text.splitlines():
+        if line.startswith("```"):
+            code = not code
+        lead = line[: len(line) - len(line.lstrip())]
+        if code or line.startswith(("```", "|", "#", "![", "<!--")) or len(line) <= width or len(lead) >= 4:
+            out.append(line)  # also an indented code block (four spaces)
+            continue
+        indent = lead + ("  " if line.lstrip().startswith(("- ", "* ")) else "")
+        words, current = re.findall(r"[^\s`]*`[^`]*`[^\s`]*|\S+", line), lead
+        for word in words:
+            if current.strip() and len(current) + 1 + len(word) > width:
+                out.append(current)
+                current = indent + word
+            else:
+                current = f"{current} {word}" if current.strip() else current + word
+        out.append(current)
+    return "\n".join(out)
+
+
 def replace_section(path: Path, name: str, body: str) -> None:
-    """Put `body` between the `<!-- name:begin -->` and `<!-- name:end -->` lines of a Markdown file
-    (appended at the end when the markers are not there yet); the rest of the file is kept."""
+    """Put `body` (its prose filled to PROSE_WIDTH) between the `<!-- name:begin -->` and
+    `<!-- name:end -->` lines of a Markdown file (appended at the end when the markers are not there
+    yet); the rest of the file is kept."""
     begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
     text = path.read_text() if path.exists() else ""
-    block = f"{begin}\n{body.strip()}\n{end}"
+    block = f"{begin}\n{wrap_prose(body.strip())}\n{end}"
     if begin in text and end in text:
         text = text[: text.index(begin)] + block + text[text.index(end) + len(end) :]
     else:

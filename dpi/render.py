@@ -52,7 +52,7 @@ def render(cfg: DictConfig) -> dict:
     return result
 
 
-@hydra.main(config_path="../conf", config_name="render", version_base="1.3")
+@hydra.main(config_path="pkg://dpi.conf", config_name="render", version_base="1.3")
 @exit_on_user_error
 def main(cfg: DictConfig) -> None:
     output_dir(cfg)

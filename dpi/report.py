@@ -254,7 +254,7 @@ def _to_docs(doc: Path, section: str, text: str, out: Path, figures: list[str]) 
     replace_section(doc, section, body)
 
 
-@hydra.main(config_path="../conf", config_name="report", version_base="1.3")
+@hydra.main(config_path="pkg://dpi.conf", config_name="report", version_base="1.3")
 @exit_on_user_error
 def main(cfg: DictConfig) -> None:
     finish(cfg, report(cfg))

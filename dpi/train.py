@@ -13,7 +13,6 @@ from pathlib import Path
 
 import hydra
 import lightning.pytorch as pl
-import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from hydra.utils import instantiate
@@ -21,6 +20,7 @@ from lightning.pytorch.callbacks import LearningRateMonitor, OnExceptionCheckpoi
 from lightning.pytorch.utilities.exceptions import SIGTERMException
 from omegaconf import DictConfig, OmegaConf
 
+from dpi.configs import CONF_DIR
 from dpi.entry import finish, output_dir, setup_process
 from dpi.errors import NotApplicable, UserError, exit_on_user_error
 from dpi.evaluation import evaluate_split, flex_dir, load_rollouts
@@ -30,9 +30,11 @@ from dpi.io.stats import load_or_compute_stats
 from dpi.scene import Scene
 from dpi.sim.generation import generate
 from dpi.sim.scenes import shape_extents_of
+from dpi.simulator import LearnedSimulator
+from tasks.divergence import DivergenceStop
 from tasks.selection import StableCheckpoint
 
-GENERATE_CONFIG = Path(__file__).resolve().parents[1] / "conf" / "generate.yaml"
+GENERATE_CONFIG = CONF_DIR / "generate.yaml"
 
 
 def _children(group: DictConfig | None) -> list:
@@ -125,10 +127,9 @@ def train(cfg: DictConfig) -> dict | None:
     checkpoint = _best_checkpoint(trainer) if learns else None
     if checkpoint is not None:
         task = type(task).load_from_checkpoint(checkpoint, map_location="cpu")
-    result = evaluate_split(
-        task.model, datamodule.builder, datamodule.rollouts["valid"], max_rollouts=cfg.get("eval_rollouts")
-    )
-    result.update(_flex_metrics(cfg, task.model, datamodule.builder))
+    simulator = LearnedSimulator(task.model, datamodule.builder)
+    result = evaluate_split(simulator, datamodule.rollouts["valid"], max_rollouts=cfg.get("eval_rollouts"))
+    result.update(_flex_metrics(cfg, simulator))
     result.update(
         env=scene.name,
         model=cfg.model.name,
@@ -136,6 +137,7 @@ def train(cfg: DictConfig) -> dict | None:
         train_steps=int(trainer.global_step),
         checkpoint=None if checkpoint is None else str(checkpoint),
         checkpoint_stable=_checkpoint_stable(trainer) if learns else None,
+        diverged_at_step=_diverged_at(trainer),
         parameters=sum(p.numel() for p in task.parameters()),
     )
     _close_loggers(loggers)
@@ -155,13 +157,13 @@ def _fit(trainer: pl.Trainer, task: pl.LightningModule, datamodule, ckpt_path: s
         raise SystemExit(128 + signal.SIGTERM) from None
 
 
-def _flex_metrics(cfg: DictConfig, model: torch.nn.Module, builder) -> dict:
+def _flex_metrics(cfg: DictConfig, simulator: LearnedSimulator) -> dict:
     """Rollout metrics on the FleX reference rollouts of the env (`flex/<metric>`), where they are present."""
     source = flex_dir(str(cfg.reference_dir), cfg.env)
     if not cfg.get("flex_eval", True) or not (source / "valid").is_dir():
         return {}
     print(f"rolling out the FleX reference rollouts in {source}", flush=True)
-    result = evaluate_split(model, builder, load_rollouts(cfg.env, source, "valid"))
+    result = evaluate_split(simulator, load_rollouts(cfg.env, source, "valid"))
     return {
         f"flex/{key}": result[key] for key in ("rollouts", "rollout_mse", "rollout_mse_std", "rollout_mse_per_rollout")
     }
@@ -171,6 +173,11 @@ def _best_checkpoint(trainer: pl.Trainer) -> Path | None:
     """best.ckpt; where nothing scored (no `select_on` value yet), the latest checkpoint."""
     paths = [c.best_model_path for c in trainer.callbacks if getattr(c, "best_model_path", "")]
     return Path(paths[0]) if paths else None
+
+
+def _diverged_at(trainer: pl.Trainer) -> int | None:
+    """The step at which DivergenceStop ended the run, or None."""
+    return next((c.diverged_at for c in trainer.callbacks if isinstance(c, DivergenceStop)), None)
 
 
 def _checkpoint_stable(trainer: pl.Trainer) -> bool | None:
@@ -187,7 +194,7 @@ def _close_loggers(loggers: list) -> None:
             wandb.finish()  # a multirun's next job must not reuse this run
 
 
-@hydra.main(config_path="../conf", config_name="train", version_base="1.3")
+@hydra.main(config_path="pkg://dpi.conf", config_name="train", version_base="1.3")
 @exit_on_user_error
 def main(cfg: DictConfig) -> None:
     output_dir(cfg)

@@ -8,14 +8,16 @@ from typing import Any
 
 import torch
 
+from dpi import pretrained
 from dpi.errors import UserError
 from dpi.model.original import load_original_checkpoint
 from tasks.dynamics import DynamicsTask
 
 
 def load_task(path: str | Path, device: str = "cpu") -> DynamicsTask:
-    """A project checkpoint (`.ckpt`): the task with its env, model and statistics, on `device`."""
-    path = Path(path)
+    """A project checkpoint (`.ckpt`, or `pretrained:<name>`: one the package ships): the task with its
+    env, model and statistics, on `device`."""
+    path = pretrained.resolve(path)
     if not path.is_file():
         raise UserError(f"ckpt={path}: no such file")
     try:

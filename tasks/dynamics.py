@@ -14,8 +14,8 @@ from dpi.errors import ConfigError
 from dpi.evaluation import evaluate_split
 from dpi.graph.data import NodeType, ParticleGraph, RelationType
 from dpi.model.build import build_model
-from dpi.model.motion import velocity_targets
 from dpi.scene import Scene
+from dpi.simulator import LearnedSimulator
 
 LR_SCHEDULES = ("plateau", "exponential")
 
@@ -39,6 +39,27 @@ def add_input_noise(graph: ParticleGraph, std: float, dt: float) -> ParticleGrap
     return graph
 
 
+def add_position_noise(graph: ParticleGraph, std: float) -> ParticleGraph:
+    """Gaussian noise (std `std`, metres) on the particles' positions at t alone, velocities kept; targets
+    stay the true t + 1, so the model learns to pull a misplaced particle back (roots follow their
+    particles' mean)."""
+    particles = graph.node_type == NodeType.PARTICLE
+    noise = torch.randn_like(graph.pos[particles]) * std
+    graph.pos = graph.pos.index_put((particles,), graph.pos[particles] + noise)
+    leaf_to_root = graph.edge_index[:, graph.relation_type == RelationType.LEAF_TO_ROOT]
+    if leaf_to_root.shape[1]:
+        leaf, root = leaf_to_root
+        means = scatter(graph.pos[leaf], root, 0, reduce="mean", dim_size=graph.num_nodes)
+        roots = graph.node_type == NodeType.ROOT
+        graph.pos = graph.pos.index_put((roots,), means[roots])
+    return graph
+
+
+def warmup_scale(step: int, warmup: int) -> float:
+    """The share of the rate at optimiser step `step` (from 0) of a linear warm-up over `warmup` steps."""
+    return min(1.0, (step + 1) / warmup) if warmup > 0 else 1.0
+
+
 class DynamicsTask(pl.LightningModule):
     """Trains `model` (a config with `_target_`) on normalised next velocities.
 
@@ -52,6 +73,9 @@ class DynamicsTask(pl.LightningModule):
     a rollout needs. On one CPU process the train loader takes these steps (in its workers, beside
     training) with the weights of two optimiser steps before; elsewhere (GPU, DDP) the training step
     takes them with the current weights (datamodules/pushforward.py).
+
+    `position_noise` (m) jitters the positions at t alone (`add_position_noise`); `lr_warmup_steps`
+    ramps the rate up linearly over the first optimiser steps, under either schedule.
     """
 
     def __init__(
@@ -67,6 +91,8 @@ class DynamicsTask(pl.LightningModule):
         velocity_noise: float = 0.0,
         rollouts_per_validation: int = 1,
         pushforward: int = 0,
+        position_noise: float = 0.0,
+        lr_warmup_steps: int = 0,
         scene: Scene | None = None,
     ):
         super().__init__()
@@ -75,20 +101,29 @@ class DynamicsTask(pl.LightningModule):
         self.save_hyperparameters(ignore=["scene"])
         self.scene = scene if scene is not None else Scene.for_model(env, model)
         self.model = build_model(model, self.scene, stats, velocity_noise)
+        self.builder = None  # the datamodule's graph builder (its roots' seed), once there is one (setup)
+        self.plateau: torch.optim.lr_scheduler.ReduceLROnPlateau | None = None  # stepped here, not by Lightning
+        self._plateau_state: dict | None = None  # a resumed run's, until configure_optimizers
+        self._valid_losses: list[tuple[float, int]] = []
         self.loader_pushforward: Pushforward | None = None
+
+    @property
+    def simulator(self) -> LearnedSimulator:
+        """The model as a learned simulator, made on use (a strategy may wrap or replace `self.model`)."""
+        return LearnedSimulator(self.model, self.builder)
 
     def forward(self, graph: ParticleGraph) -> torch.Tensor:
         return self.model(graph)
 
     def loss(self, graph: ParticleGraph) -> torch.Tensor:
-        target = velocity_targets(graph, self.model.normalizer, self.scene.dt, self.scene.has_plastic)
-        return torch.nn.functional.mse_loss(self.model(graph), target)
+        return torch.nn.functional.mse_loss(self.model(graph), self.simulator.training_targets(graph))
 
     def setup(self, stage: str) -> None:
         # before configure_optimizers, which may load the train loader (estimated_stepping_batches)
+        datamodule = getattr(self.trainer, "datamodule", None)
+        self.builder = getattr(datamodule, "builder", None)  # graphs (and roots) as the datamodule builds them
         if stage != "fit":
             return
-        datamodule = getattr(self.trainer, "datamodule", None)
         one_cpu_process = self.trainer.strategy.root_device.type == "cpu" and self.trainer.world_size == 1
         self.loader_pushforward = None
         if self.hparams.pushforward > 0 and one_cpu_process and hasattr(datamodule, "push_forward"):
@@ -120,24 +155,55 @@ class DynamicsTask(pl.LightningModule):
             steps = torch.randint(0, self.hparams.pushforward + 1, (batch.num_graphs,)).tolist()
             samples = list(zip(batch.rollout.tolist(), batch.frame.tolist()))
             dataset = self.trainer.datamodule.datasets["train"]
-            batch = pushed_forward(self.model, dataset, samples, steps).to(self.device)
+            batch = pushed_forward(self.simulator, dataset, samples, steps).to(self.device)
         if self.hparams.velocity_noise > 0:
             batch = add_input_noise(batch, self.hparams.velocity_noise, self.scene.dt)
+        if self.hparams.position_noise > 0:
+            batch = add_position_noise(batch, self.hparams.position_noise)
         loss = self.loss(batch)
         self.log("train/loss", loss, batch_size=batch.num_graphs, prog_bar=True)
         return loss
 
     def validation_step(self, batch: ParticleGraph, batch_index: int) -> None:
-        self.log("valid/loss", self.loss(batch), batch_size=batch.num_graphs, prog_bar=True)
+        loss = self.loss(batch)
+        self.log("valid/loss", loss, batch_size=batch.num_graphs, prog_bar=True)
+        self._valid_losses.append((loss.detach(), batch.num_graphs))
+
+    def on_validation_epoch_start(self) -> None:
+        self._valid_losses = []
+        self._validation_rollouts()  # here, where a weight-averaging callback has put its average in
+
+    def _last_validation_of_epoch(self) -> bool:
+        """Whether this validation is the training epoch's last (no other comes before the epoch ends)."""
+        trainer = self.trainer
+        loop = trainer.fit_loop.epoch_loop
+        left = trainer.num_training_batches - (loop.batch_idx + 1)
+        return loop.batch_progress.is_last_batch or left < trainer.val_check_batch
+
+    def _step_plateau(self) -> None:
+        """The plateau schedule's step on the epoch's last validation loss (all processes' mean), taken
+        here so that it comes before that validation's checkpoints (Lightning steps it after them: a run
+        resumed from one would miss a step)."""
+        trainer = self.trainer
+        if self.plateau is None or trainer.sanity_checking or trainer.state.fn != "fit" or not self._valid_losses:
+            return
+        if not self._last_validation_of_epoch():
+            return
+        weighted = torch.stack([loss.float() * n for loss, n in self._valid_losses]).sum()
+        count = weighted.new_tensor(float(sum(n for _, n in self._valid_losses)))
+        weighted, count = trainer.strategy.reduce(torch.stack([weighted, count]), reduce_op="sum")
+        self.plateau.step(float(weighted / count))
 
     def on_validation_epoch_end(self) -> None:
+        self._step_plateau()
+
+    def _validation_rollouts(self) -> None:
         datamodule = getattr(self.trainer, "datamodule", None)
         count = self.hparams.rollouts_per_validation
         if datamodule is None or count <= 0 or self.trainer.sanity_checking:
             return
-        result = evaluate_split(
-            self.model, datamodule.builder, datamodule.rollouts["valid"], max_rollouts=count, progress=False
-        )
+        valid = datamodule.rollouts["valid"]  # the rollouts advanced together: one model call per step
+        result = evaluate_split(self.simulator, valid, max_rollouts=count, progress=False, batch=count)
         self.log("valid/rollout_mse", result["rollout_mse"], prog_bar=True)
         self.log("valid/graph_ms_per_step", result["graph_ms_per_step"])
         self.log("valid/model_ms_per_step", result["model_ms_per_step"])
@@ -147,10 +213,25 @@ class DynamicsTask(pl.LightningModule):
         # steps: training draws from nothing else) is kept here, so a resumed run draws what the
         # uninterrupted one would.
         checkpoint["torch_random_state"] = torch.get_rng_state()
+        if self.plateau is not None:
+            checkpoint["plateau_state"] = self.plateau.state_dict()
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         if "torch_random_state" in checkpoint:
             torch.set_rng_state(checkpoint["torch_random_state"])
+        # a checkpoint written while Lightning held the schedule keeps it among its lr_schedulers
+        held = [s for s in checkpoint.get("lr_schedulers", ()) if "num_bad_epochs" in s]
+        self._plateau_state = checkpoint.get("plateau_state") or (held[0] if held else None)
+
+    def optimizer_step(self, epoch: int, batch_index: int, optimizer, optimizer_closure=None) -> None:
+        """The optimiser's step at the warmed-up rate: the schedule's rate times min(1, (step + 1) / W)
+        for W = `lr_warmup_steps`, restored after the step so that the schedule sees its own."""
+        scale = warmup_scale(self.trainer.global_step, self.hparams.lr_warmup_steps)
+        for group in optimizer.param_groups:
+            group["lr"] *= scale
+        super().optimizer_step(epoch, batch_index, optimizer, optimizer_closure)
+        for group in optimizer.param_groups:
+            group["lr"] /= scale
 
     def configure_optimizers(self) -> dict[str, Any]:
         optimizer = torch.optim.Adam(self.parameters(), lr=self.hparams.lr, betas=(0.9, 0.999))
@@ -159,7 +240,9 @@ class DynamicsTask(pl.LightningModule):
             steps = max(int(self.trainer.estimated_stepping_batches), 1)
             scheduler = torch.optim.lr_scheduler.ExponentialLR(optimizer, gamma=self.hparams.lr_final ** (1 / steps))
             return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
-        scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(
+        self.plateau = torch.optim.lr_scheduler.ReduceLROnPlateau(
             optimizer, mode="min", factor=self.hparams.lr_factor, patience=self.hparams.lr_patience
         )
-        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "monitor": "valid/loss"}}
+        if self._plateau_state is not None:
+            self.plateau.load_state_dict(self._plateau_state)
+        return {"optimizer": optimizer}

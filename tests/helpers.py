@@ -11,13 +11,17 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf, open_dict
+from torch_geometric.data import Data
 
 from datamodules.rollouts import RolloutSamples
-from dpi.graph.builder import GraphBuilder
+from dpi.graph.batched import StructureBatch, build_batch
+from dpi.graph.builder import GraphBuilder, RolloutStructure
+from dpi.graph.data import NodeType
 from dpi.io.rollouts import Rollout, RolloutSet
 from dpi.io.stats import load_or_compute_stats
-from dpi.model import DPINet
+from dpi.model.dpinet import DPINet
 from dpi.scene import Scene
+from dpi.state import FrameState
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
@@ -66,6 +70,26 @@ def samples_for(model: DPINet, data: Path, env: str) -> RolloutSamples:
     return RolloutSamples(RolloutSet([data / env / "valid.h5"]), GraphBuilder(model.scene, **model.graph_settings))
 
 
+def one_graph(
+    builder: GraphBuilder, structure: RolloutStructure, state: FrameState, params: torch.Tensor | None = None
+):
+    """The graph of one state, as a dataset item (no `batch`); params (1, P), zeros where not given."""
+    if params is None:
+        params = torch.zeros(1, len(builder.scene.physical_params))
+    return build_batch(builder, StructureBatch.of([structure]), [state], params, collated=False)
+
+
+NODE_KEYS = ("pos", "vel", "rest_pos", "rest_vel", "target_pos", "node_type", "material")
+
+
+def graph_part(batch, k: int) -> Data:
+    """Graph k of a batch: its node rows of NODE_KEYS and its relations, numbered as in the graph."""
+    first, end = int(batch.ptr[k]), int(batch.ptr[k + 1])
+    mine = (batch.edge_index[1] >= first) & (batch.edge_index[1] < end)
+    part = {key: batch[key][first:end] for key in NODE_KEYS if key in batch}
+    return Data(**part, edge_index=batch.edge_index[:, mine] - first, relation_type=batch.relation_type[mine])
+
+
 def make_rollout(frames=5, particles=7, shapes=2, seed=0) -> Rollout:
     """A random rollout of a rigid object (3 particles) and a fluid, with `shapes` boxes."""
     rng = np.random.default_rng(seed)
@@ -95,3 +119,16 @@ def write_flex_layout(rollouts: list[Rollout], folder: Path, dt: float, split: s
             with h5py.File(rollout_dir / f"{t}.h5", "w") as f:
                 f["positions"], f["velocities"] = rollout.positions[t], velocities[t]
     return folder
+
+
+class Diverging(torch.nn.Module):
+    """Predicts a velocity that doubles its exponent every step: overflows to inf within a few steps."""
+
+    def __init__(self, model):
+        super().__init__()
+        self.scene, self.normalizer, self.calls = model.scene, model.normalizer, 0
+
+    def forward(self, graph):
+        self.calls += 1
+        particles = int((graph.node_type == NodeType.PARTICLE).sum())
+        return torch.full((particles, 3), 10.0).pow(2**self.calls)  # float32: inf from 1e64

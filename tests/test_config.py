@@ -1,8 +1,10 @@
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from hydra.utils import instantiate
+from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger, WandbLogger
 from omegaconf import OmegaConf
 
 from dpi.errors import ConfigError
@@ -129,8 +131,15 @@ def test_negative_roots_is_a_config_error(tmp_path):
 def test_logger_choices_instantiate(logger, names, tmp_path):
     cfg = compose_config("train", [f"logger={logger}"], tmp_path)
     assert sorted(cfg.get("logger") or {}) == sorted(names)
+    kinds = {"csv": CSVLogger, "tensorboard": TensorBoardLogger, "wandb": WandbLogger}
     for name in names:
-        assert instantiate(cfg.logger[name]) is not None
+        made = instantiate(cfg.logger[name])
+        assert type(made) is kinds[name]
+        assert Path(made.save_dir) == tmp_path / "run"  # every logger writes into the run dir
+        if name == "csv":
+            assert Path(made.log_dir) == tmp_path / "run" / "csv"
+        if name == "wandb":
+            assert made._offline  # no network: offline unless asked
 
 
 @pytest.mark.parametrize("trainer", ["cpu", "gpu", "ddp"])

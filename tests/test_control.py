@@ -13,10 +13,10 @@ from dpi.control.methods import Planner, PlanSettings
 from dpi.control.plan_rollout import rollout_plans
 from dpi.control.scenes import GripControl, ShakeControl
 from dpi.errors import UserError
-from dpi.graph.builder import GraphBuilder
 from dpi.io.rollouts import Rollout
 from dpi.sim.mesh import fill_mesh
 from dpi.sim.scenes import SCENES
+from dpi.simulator import LearnedSimulator
 from dpi.state import read_states
 from tests.helpers import env_of, tiny_model
 from tests.test_experiments import TINY_SWEEP, cli
@@ -81,12 +81,11 @@ FIELDS = {
 
 def short_planner(model, env_name: str, settings: PlanSettings) -> Planner:
     """A planner over a few frames: FluidShake's window of 4, RiceGrip's one grip of 4 frames."""
-    builder = GraphBuilder(model.scene, **model.graph_settings)
     if env_name == "fluidshake":
         control = ShakeControl(env_config(env_name), window=4, start_frame=3)
     else:
         control = GripControl(env_config(env_name, frames=4), grips=1)
-    return Planner(model, builder, control, settings)
+    return Planner(LearnedSimulator(model), control, settings)
 
 
 def directional_check(loss_of, plan: torch.Tensor, eps: float) -> tuple[float, float]:
@@ -104,7 +103,7 @@ def directional_check(loss_of, plan: torch.Tensor, eps: float) -> tuple[float, f
 def test_model_rollouts_over_plans_have_the_gradients_of_finite_differences(simulated_data, env_name):
     model = tiny_model(env_name, simulated_data).double()
     planner = short_planner(model, env_name, PlanSettings())
-    builder, control = planner.builder, planner.control
+    simulator, control = planner.simulator, planner.control
     episode = control.start(np.random.default_rng(1))
     structure = planner.structure(episode)
     plan = control.sample(episode, np.random.default_rng(2), 1)[0].double()
@@ -114,7 +113,7 @@ def test_model_rollouts_over_plans_have_the_gradients_of_finite_differences(simu
 
     def end(plan: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
         shapes, quats = control.shape_path(episode, plan[None], model.scene.history)
-        final = rollout_plans(model, builder, structure, window, rest_window, shapes, quats, params)
+        final = rollout_plans(simulator, structure, window, rest_window, shapes, quats, params)
         return (final[0] * weights).sum()
 
     analytic, numeric = directional_check(lambda p: end(p, params), plan, eps=1e-4)
@@ -142,8 +141,8 @@ def test_identification_reads_the_simulated_steps_as_training_reads_a_rollout(si
             for name in ("positions", "velocities", "rest_positions", "rest_velocities", "shape_velocities"):
                 torch.testing.assert_close(getattr(mine, name), getattr(theirs, name), rtol=0, atol=0)
     planner.model_steps = 0
-    estimate = planner.estimate(episode, planner.structure(episode), torch.full((1, 3), 0.5), since=0)
-    assert estimate.shape == (1, 3) and bool(((estimate >= 0) & (estimate <= 1)).all())
+    estimate = planner.estimate(episode, planner.structure(episode), torch.full((1, 2), 0.5), since=0)
+    assert estimate.shape == (1, 2) and bool(((estimate >= 0) & (estimate <= 1)).all())
     assert planner.model_steps == 3 * len(steps)  # one batch of the executed steps per Adam step
 
 
@@ -195,11 +194,8 @@ def test_a_control_run_plans_every_method_on_a_tiny_model(simulated_data, tmp_pa
     # the closed loop re-plans after the first grip: more model steps than planning once
     assert methods["rs_to_mpc"]["model_steps"] > methods["rs_to"]["model_steps"]
     estimate = methods["rs_to_id"]["params"][0]
-    assert (
-        set(estimate["estimate"])
-        == set(estimate["truth"])
-        == {"cluster_stiffness", "cluster_plastic_threshold", "cluster_plastic_creep"}
-    )
+    # the plastic threshold is fixed (no grip is below it): neither randomised nor identified
+    assert set(estimate["estimate"]) == set(estimate["truth"]) == {"cluster_stiffness", "cluster_plastic_creep"}
     assert (run / "episode_0.png").is_file()
     assert json.loads((run / "episodes.jsonl").read_text())["methods"]["rs"]["chamfer"] == methods["rs"]["chamfer"]
     wrong = cli("dpi.control", "env=fluidshake", f"ckpt={ckpt}", f"hydra.run.dir={run}", check=False)

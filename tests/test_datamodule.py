@@ -11,10 +11,9 @@ from datamodules.packing import PackedBatch
 from dpi.errors import RolloutFileError
 from dpi.graph import NodeType
 from dpi.io.rollouts import RolloutFile
-from dpi.model.motion import velocity_targets
 from dpi.model.normalizer import Normalizer
-from dpi.rollout import rollout_model
 from dpi.scene import Scene
+from dpi.simulator import LearnedSimulator
 from tests.helpers import compose_config
 
 
@@ -87,7 +86,7 @@ class RecordingModel(torch.nn.Module):
         self.graphs.append(graph)
         sample = self.dataset[self.dataset.index.index((0, t))]
         graph.target_pos, graph.target_rest_pos = sample.target_pos, sample.target_rest_pos
-        return velocity_targets(graph, self.normalizer, self.dt, plastic=True)
+        return LearnedSimulator(self).training_targets(graph)
 
 
 def test_a_rollout_reads_the_graphs_training_reads(simulated_data, tmp_path):
@@ -96,7 +95,7 @@ def test_a_rollout_reads_the_graphs_training_reads(simulated_data, tmp_path):
     with RolloutFile(simulated_data / "ricegrip" / "valid.h5") as f:
         rollout = f.rollout(0)
     model = RecordingModel(dataset, Normalizer(dm.stats), 1 / 60)
-    rollout_model(model, dm.builder, rollout, 1 / 60)
+    LearnedSimulator(model, dm.builder).rollout([rollout])
     h = dm.scene.history
     assert len(model.graphs) == rollout.num_frames - 1 - h
     for t in (h, 20, rollout.num_frames - 2):

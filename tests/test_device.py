@@ -4,9 +4,8 @@ import pytest
 import torch
 
 from datamodules.pushforward import pushed_forward
-from dpi.graph.builder import GraphBuilder
 from dpi.io.rollouts import RolloutFile
-from dpi.rollout import rollout_model
+from dpi.simulator import LearnedSimulator
 from tests.helpers import compose_config, samples_for, tiny_model
 
 
@@ -38,7 +37,7 @@ def test_rollouts_give_a_float64_model_float64_graphs(env, simulated_data):
     if rollout.rest_positions is not None:
         rollout.rest_positions = rollout.rest_positions[:8]
         rollout.shape_positions, rollout.shape_quats = rollout.shape_positions[:8], rollout.shape_quats[:8]
-    predicted = rollout_model(model, GraphBuilder(model.scene, **model.graph_settings), rollout, model.scene.dt)
+    predicted = LearnedSimulator(model).rollout([rollout])[0]
     assert predicted.positions.dtype == rollout.positions.dtype  # predictions come back in the state's type
     assert len(seen) == 8 - 1 - model.scene.history
     assert all(dtype == torch.float64 and device == "cpu" for call in seen for _, dtype, device in call)
@@ -49,7 +48,7 @@ def test_pushforward_gives_a_float64_model_float64_graphs(simulated_data):
     model = tiny_model("ricegrip", simulated_data).double()
     dataset = samples_for(model, simulated_data, "ricegrip")
     seen = record_inputs(model)
-    pushed = pushed_forward(model, dataset, [(0, 10), (0, 12)], steps=[2, 2])
+    pushed = pushed_forward(LearnedSimulator(model, dataset.builder), dataset, [(0, 10), (0, 12)], steps=[2, 2])
     assert len(seen) == 2 and all(dtype == torch.float64 for call in seen for _, dtype, _ in call)
     assert pushed.pos.dtype == torch.float32  # the training batch keeps the data's type
 

@@ -11,14 +11,13 @@ from dpi.clustering import kmeans
 from dpi.errors import ConfigError
 from dpi.graph import NodeType, RelationType
 from dpi.graph.batched import StructureBatch, build_batch
-from dpi.graph.builder import GraphBuilder, RootMeans
+from dpi.graph.builder import GraphBuilder, RootMeans, node_rows, outside_rigid, shape_rows
 from dpi.graph.neighbors import BACKENDS, radius_pairs
-from dpi.graph.shapes import box_surface_distance, box_surface_offsets
+from dpi.graph.shapes import box_surface_distance, box_surface_offsets, contact_pairs
 from dpi.io.rollouts import RolloutFile, RolloutSet
-from dpi.rollout import rollout_statics
 from dpi.scene import Scene
 from dpi.state import read_states
-from tests.helpers import ENVS, compose_config
+from tests.helpers import ENVS, compose_config, one_graph
 
 
 def scene_of(env, *overrides):
@@ -215,25 +214,77 @@ def test_a_batch_of_three_equals_the_three_graphs(env, simulated_data):
 
 
 @pytest.mark.parametrize("env", ENVS)
-@pytest.mark.parametrize("backend", ["grid", "kdtree"])  # kdtree: built one by one and collated
+@pytest.mark.parametrize("backend", ["grid", "kdtree"])  # kdtree: one search per rollout
 def test_graphs_built_together_equal_the_collated_graphs(env, backend, simulated_data):
     scene = scene_of(env)
     builder = GraphBuilder(scene, backend)
     with RolloutFile(simulated_data / env / "valid.h5") as f:
         rollouts = [f.rollout(i) for i in range(len(f))]
     rollouts = [*rollouts, rollouts[0]]  # one twice: same structure, another state
-    structures = [rollout_statics(builder, r, "test")[0] for r in rollouts]
-    params = torch.cat([rollout_statics(builder, r, "test")[1] for r in rollouts])
+    structures = [
+        builder.structure(r.positions[0], r.material, r.instance, r.clusters, r.shape_half_extents) for r in rollouts
+    ]
+    params = torch.cat([builder.physical_params(r.attrs) for r in rollouts])
     together = StructureBatch.of(structures)
     for offset, spread in ((0, 1.0), (5, 1.0), (5, 1e4), (5, 1e19)):
         frames = [min(scene.history + offset + 2 * i, r.num_frames - 2) for i, r in enumerate(rollouts)]
         states = [read_states(r, t, scene.history, scene.dt, scene.has_plastic)[0] for r, t in zip(rollouts, frames)]
         # a diverging rollout: over too many cells to share the grid (1e4), or for any grid (1e19)
         states[1] = replace(states[1], positions=states[1].positions * spread)
-        graphs = [builder.graph(x, s, params=params[c : c + 1]) for c, (x, s) in enumerate(zip(structures, states))]
+        graphs = [one_graph(builder, x, s, params[c : c + 1]) for c, (x, s) in enumerate(zip(structures, states))]
         want = Batch.from_data_list(graphs)
         got = build_batch(builder, together, states, params)
-        assert isinstance(got, Batch) == (backend != "grid")  # built together, or one by one
         for key in want.keys():
             if torch.is_tensor(want[key]):
                 assert torch.equal(getattr(got, key), want[key]), key
+
+
+def graph_one_by_one(builder, structure, state, target, params) -> dict[str, torch.Tensor]:
+    """A sample's graph written out directly from the builder's parts, independently of
+    dpi.graph.batched: particle pairs (the rigid filter applied), box contacts (every pair for
+    `relations=complete`), the root relations; node rows [particles | shapes | roots]."""
+    n = structure.num_particles
+    leaf = outside_rigid(builder.particle_pairs(structure, state.positions), structure.instance, structure.rigid_object)
+    radius = float("inf") if builder.relations_mode == "complete" else builder.scene.contact_radius
+    particle, shape = contact_pairs(
+        state.positions, state.shape_positions, state.shape_quats, structure.half_extents, radius
+    )
+    types = [RelationType.PARTICLE_PARTICLE] * leaf.shape[1] + [RelationType.SHAPE_PARTICLE] * len(particle)
+    graph = {
+        "edge_index": torch.cat([leaf, torch.stack([shape + n, particle]), structure.root_index], 1),
+        "relation_type": torch.cat([torch.tensor(types, dtype=torch.long), structure.root_type]),
+        "pos": node_rows(structure.root_means, state.positions, state.shape_positions),
+        "vel": node_rows(structure.root_means, state.velocities, state.shape_velocities),
+        "target_pos": node_rows(structure.root_means, target.positions, target.shape_positions),
+        "params": params,
+        **structure.node_labels,
+    }
+    if state.rest_positions is not None:
+        graph["rest_pos"] = node_rows(structure.root_means, state.rest_positions, state.shape_positions)
+        graph["target_rest_pos"] = node_rows(structure.root_means, target.rest_positions, target.shape_positions)
+    if structure.num_shapes:
+        graph["quat"] = shape_rows(structure, state.shape_quats)
+        graph["half_extents"] = shape_rows(structure, structure.half_extents)
+    return graph
+
+
+@pytest.mark.parametrize("relations", ["radius", "complete", "static"])
+@pytest.mark.parametrize("env", ["boxbath", "fluidshake", "ricegrip"])  # a rigid body, boxes
+def test_a_graph_is_what_its_parts_make(env, relations, simulated_data):
+    builder = GraphBuilder(scene_of(env), relations=relations)
+    with RolloutFile(simulated_data / env / "valid.h5") as f:
+        rollout = f.rollout(0)
+    structure = builder.structure(
+        rollout.positions[0], rollout.material, rollout.instance, rollout.clusters, rollout.shape_half_extents
+    )
+    params = builder.physical_params(rollout.attrs)
+    scene = builder.scene
+    state, target = read_states(rollout, scene.history + 4, scene.history, scene.dt, scene.has_plastic)
+    got = build_batch(builder, StructureBatch.of([structure]), [state], params, [target], collated=False)
+    want = graph_one_by_one(builder, structure, state, target, params)
+    assert set(want) <= set(got.keys())
+    for key, value in want.items():
+        assert torch.equal(got[key], value), key
+    if structure.num_shapes:  # every pair, or the particles near a box only
+        contacts = int((got.relation_type == RelationType.SHAPE_PARTICLE).sum())
+        assert (contacts == structure.num_particles * structure.num_shapes) == (relations == "complete")

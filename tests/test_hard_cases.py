@@ -17,9 +17,9 @@ from dpi.graph.builder import GraphBuilder
 from dpi.graph.data import NodeType
 from dpi.graph.shapes import quat_to_matrix
 from dpi.io.rollouts import RolloutFile
-from dpi.rollout import rollout_model
+from dpi.simulator import LearnedSimulator
 from dpi.state import FrameState
-from tests.helpers import ENVS, samples_for, tiny_model
+from tests.helpers import ENVS, one_graph, samples_for, tiny_model
 
 
 def first_state(samples, frame: int = 10) -> FrameState:
@@ -61,7 +61,7 @@ def test_degenerate_states_give_finite_outputs(env, features, simulated_data):
     structure, params = samples.static(0)
     for name, state in cases(first_state(samples)).items():
         with torch.no_grad():
-            out = model(samples.builder.graph(structure, state, params=params))
+            out = model(one_graph(samples.builder, structure, state, params))
         assert torch.isfinite(out).all(), name
 
 
@@ -81,7 +81,7 @@ def test_a_scene_far_outside_the_training_box_is_finite_and_relative_features_do
         rest_velocities=state.rest_velocities,
     )
     with torch.no_grad():
-        here, there = (model(samples.builder.graph(structure, s, params=params)) for s in (state, far))
+        here, there = (model(one_graph(samples.builder, structure, s, params)) for s in (state, far))
     assert torch.isfinite(there).all()
     if env in ("fluidfall", "ricegrip"):  # no container faces: nothing in the scene is absolute
         torch.testing.assert_close(there, here, rtol=1e-3, atol=1e-3)
@@ -99,7 +99,7 @@ def test_an_object_whose_particles_all_coincide_still_gets_finite_roots(simulate
     state = first_state(samples)
     state = moved(state, positions=torch.from_numpy(point).to(state.positions.dtype))
     with torch.no_grad():
-        assert torch.isfinite(model(samples.builder.graph(structure, state, params=samples.static(0)[1]))).all()
+        assert torch.isfinite(model(one_graph(samples.builder, structure, state, samples.static(0)[1]))).all()
 
 
 def test_an_object_with_fewer_particles_than_roots_is_one_clear_error(simulated_data):
@@ -204,8 +204,8 @@ def test_float32_and_float64_rollouts_agree_over_50_steps(env, simulated_data):
                 rollout.shape_positions[:frames],
                 rollout.shape_quats[:frames],
             )
-    ours = rollout_model(model, builder, single, model.scene.dt).positions
-    exact = rollout_model(copy.deepcopy(model).double(), builder, double, model.scene.dt).positions
+    ours = LearnedSimulator(model, builder).rollout([single])[0].positions
+    exact = LearnedSimulator(copy.deepcopy(model).double(), builder).rollout([double])[0].positions
     assert ours.dtype == np.float32 and exact.dtype == np.float64
     gap = np.abs(ours - exact).max()
     print(f"{env}: {frames - 1 - model.scene.history} steps, largest position gap {gap:.1e} m")
@@ -218,7 +218,7 @@ def test_velocity_clip_bounds_what_the_model_sees_of_runaway_velocities(simulate
     (structure, params), state = samples.static(0), first_state(samples)
     fast, faster = (moved(state, velocities=torch.full_like(state.velocities, v)) for v in (50.0, 5000.0))
     with torch.no_grad():
-        a, b = (model(samples.builder.graph(structure, s, params=params)) for s in (fast, faster))
+        a, b = (model(one_graph(samples.builder, structure, s, params)) for s in (fast, faster))
     torch.testing.assert_close(a, b)  # both beyond 3 standard deviations: the same inputs
     with pytest.raises(ConfigError, match="model.velocity_clip: expected > 0"):
         tiny_model("fluidshake", simulated_data, velocity_clip=0.0)

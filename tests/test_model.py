@@ -5,7 +5,7 @@ from torch.utils.flop_counter import FlopCounterMode
 from torch_geometric.data import Batch
 
 from dpi.errors import ConfigError
-from dpi.graph.builder import FrameState, GraphBuilder
+from dpi.graph.builder import GraphBuilder
 from dpi.graph.data import NodeType
 from dpi.io.rollouts import RolloutFile, RolloutSet
 from dpi.io.stats import load_or_compute_stats
@@ -14,12 +14,12 @@ from dpi.metrics import rollout_metrics
 from dpi.model import fused
 from dpi.model.dpinet import set_precision
 from dpi.model.flops import step_products
-from dpi.model.motion import next_positions, velocity_targets
 from dpi.model.normalizer import Normalizer
 from dpi.model.original import load_original_checkpoint, read_original_stats
 from dpi.model.propagation import StageRelations
-from dpi.rollout import StepTimer, rollout_model, rollout_models
-from tests.helpers import ENVS, env_of, needs_reference, reference_dir, samples_for, tiny_model
+from dpi.simulator import LearnedSimulator, StepTimer
+from dpi.state import FrameState
+from tests.helpers import ENVS, Diverging, env_of, needs_reference, one_graph, reference_dir, samples_for, tiny_model
 
 CHECKPOINT = "checkpoints/FluidFall_net_epoch_12_iter_180000.pth"
 
@@ -74,7 +74,7 @@ def test_reference_checkpoint_reproduces_the_original_rollout(imported_data):
     model, _ = original_model()
     with RolloutFile(imported_data / "fluidfall" / "valid.h5") as f:
         rollout = f.rollout(0)
-    predicted = rollout_model(model, GraphBuilder(model.scene), rollout, 1 / 60)
+    predicted = LearnedSimulator(model, GraphBuilder(model.scene)).rollout([rollout])[0]
     metrics = rollout_metrics(predicted.positions, rollout.positions, rollout.material)
     # the original implementation on this rollout (the original release's notes)
     assert metrics["mse_step_1"] == pytest.approx(4.222e-08, rel=0.01)
@@ -118,8 +118,8 @@ def test_particle_outputs_are_permutation_equivariant(features, simulated_data):
         structure.half_extents.numpy(),
     )
     with torch.no_grad():
-        out = model(builder.graph(structure, state))
-        out_permuted = model(builder.graph(permuted_structure, permuted))
+        out = model(one_graph(builder, structure, state))
+        out_permuted = model(one_graph(builder, permuted_structure, permuted))
     torch.testing.assert_close(out_permuted, out[permutation], rtol=1e-4, atol=1e-5)
 
 
@@ -130,7 +130,7 @@ def test_rigid_outputs_are_exact_rigid_motions(target, simulated_data):
         model.rigid_head.predictor.linear_2.bias.copy_(torch.tensor([0.3, -0.2, 0.5, 0.0, 1.0, 2.0, -1.0]))
     graph = samples_for(model, simulated_data, "boxbath")[70]
     with torch.no_grad():
-        moved, _ = next_positions(graph, model(graph), model.normalizer, 1 / 60, False)
+        moved, _ = LearnedSimulator(model).predict(graph, like=graph.pos)
     before, after = graph.pos[:64].double(), moved[:64].double()
     distances = lambda p: torch.cdist(p, p, compute_mode="donot_use_mm_for_euclid_dist")
     torch.testing.assert_close(distances(after), distances(before), atol=2e-6, rtol=0)
@@ -183,7 +183,7 @@ def test_every_parameter_gets_a_gradient(env, features, simulated_data):
     model = tiny_model(env, simulated_data, features=features)
     samples = samples_for(model, simulated_data, env)
     batch = Batch.from_data_list([samples[5], samples[len(samples) // 2]])
-    target = velocity_targets(batch, model.normalizer, 1 / 60, model.scene.has_plastic)
+    target = LearnedSimulator(model).training_targets(batch)
     torch.nn.functional.mse_loss(model(batch), target).backward()
     for name, parameter in model.named_parameters():
         assert parameter.grad is not None and parameter.grad.abs().sum() > 0, name
@@ -193,7 +193,7 @@ def test_overfitting_one_frame_of_a_rollout_lowers_the_loss_100_fold(simulated_d
     model = tiny_model("fluidfall", simulated_data, effect=64, particle_hidden=64, relation_hidden=64)
     samples = samples_for(model, simulated_data, "fluidfall")
     batch = Batch.from_data_list([samples[40]])
-    target = velocity_targets(batch, model.normalizer, 1 / 60, False)
+    target = LearnedSimulator(model).training_targets(batch)
     optimizer = torch.optim.Adam(model.parameters(), lr=3e-3)
     losses = []
     for _ in range(400):
@@ -205,25 +205,12 @@ def test_overfitting_one_frame_of_a_rollout_lowers_the_loss_100_fold(simulated_d
     assert min(losses[-10:]) < losses[0] / 100, (losses[0], losses[-1])
 
 
-class Diverging(torch.nn.Module):
-    """Predicts a velocity that doubles its exponent every step: overflows to inf within a few steps."""
-
-    def __init__(self, model):
-        super().__init__()
-        self.scene, self.normalizer, self.calls = model.scene, model.normalizer, 0
-
-    def forward(self, graph):
-        self.calls += 1
-        particles = int((graph.node_type == NodeType.PARTICLE).sum())
-        return torch.full((particles, 3), 10.0).pow(2**self.calls)  # float32: inf from 1e64
-
-
 def test_a_diverging_rollout_ends_with_infinite_errors(simulated_data):
     model = tiny_model("fluidfall", simulated_data)
     with RolloutFile(simulated_data / "fluidfall" / "valid.h5") as f:
         rollout = f.rollout(0)
     diverging = Diverging(model)
-    predicted = rollout_model(diverging, GraphBuilder(model.scene), rollout, model.scene.dt).positions
+    predicted = LearnedSimulator(diverging, GraphBuilder(model.scene)).rollout([rollout])[0].positions
     last_finite = np.isfinite(predicted).all(axis=(1, 2)).nonzero()[0].max()
     assert 1 <= last_finite < 10 and diverging.calls == last_finite + 1
     assert np.isinf(predicted[last_finite + 1 :]).all()
@@ -251,9 +238,9 @@ def test_rollouts_advanced_together_predict_what_each_does_alone(env, simulated_
         RolloutFile(simulated_data / env / "valid.h5") as valid,
     ):
         rollouts = [train.rollout(0), valid.rollout(0), valid.rollout(1).first_frames(valid.rollout(1).num_frames // 2)]
-    alone = [rollout_model(model, builder, r, model.scene.dt) for r in rollouts]
+    alone = [LearnedSimulator(model, builder).rollout([r])[0] for r in rollouts]
     timer = StepTimer()
-    together = rollout_models(model, builder, rollouts, model.scene.dt, timer=timer)
+    together = LearnedSimulator(model, builder).rollout(rollouts, timer=timer)
     for one, batched in zip(alone, together):
         np.testing.assert_allclose(batched.positions, one.positions, rtol=0, atol=1e-5)
         if one.rest_positions is not None:
@@ -282,9 +269,9 @@ def test_a_diverging_rollout_stops_alone_in_a_batch(simulated_data):
     builder = GraphBuilder(model.scene)
     with RolloutFile(simulated_data / "fluidfall" / "valid.h5") as f:
         rollouts = [f.rollout(0), f.rollout(1)]
-    diverged, kept = rollout_models(FirstOfBatchDiverges(model), builder, rollouts, model.scene.dt)
+    diverged, kept = LearnedSimulator(FirstOfBatchDiverges(model), builder).rollout(rollouts)
     assert np.isinf(diverged.positions[model.scene.history + 1 :]).all()
-    alone = rollout_model(model, builder, rollouts[1], model.scene.dt)
+    alone = LearnedSimulator(model, builder).rollout([rollouts[1]])[0]
     np.testing.assert_allclose(kept.positions, alone.positions, rtol=0, atol=1e-5)
 
 
@@ -298,6 +285,27 @@ def test_the_reference_stage_computes_what_the_fast_stage_does(env, grad, simula
     batch = Batch.from_data_list([samples[3], samples[len(samples) // 2]])
     with torch.set_grad_enabled(grad):
         torch.testing.assert_close(reference(batch), fast(batch), rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("grad", [False, True], ids=["fused kernels", "autograd path"])
+@pytest.mark.parametrize("env", ["boxbath", "ricegrip"])
+def test_layer_norm_is_computed_alike_on_every_path_and_only_where_asked(env, grad, simulated_data):
+    assert not any("_norm." in key for key in tiny_model(env, simulated_data).state_dict())
+    fast = tiny_model(env, simulated_data, layer_norm=True).eval()
+    assert sum("_norm." in key for key in fast.state_dict()) == 6 * len(fast.stages)
+    with torch.no_grad():  # away from LayerNorm's initial identity, so the test sees its weights
+        for name, parameter in fast.named_parameters():
+            if "_norm." in name:
+                parameter.uniform_(0.5, 1.5) if name.endswith("weight") else parameter.uniform_(-0.1, 0.1)
+    reference = tiny_model(env, simulated_data, impl="reference", layer_norm=True).eval()
+    reference.load_state_dict(fast.state_dict())
+    plain = tiny_model(env, simulated_data).eval()
+    samples = samples_for(fast, simulated_data, env)
+    batch = Batch.from_data_list([samples[3], samples[len(samples) // 2]])
+    with torch.set_grad_enabled(grad):
+        normed = fast(batch)
+        torch.testing.assert_close(reference(batch), normed, rtol=1e-4, atol=1e-4)  # LayerNorm magnifies rounding
+        assert (normed - plain(batch)).abs().max() > 1e-3  # the same weights otherwise: the norms act
 
 
 def assert_fast_computes_the_reference(env: str, simulated_data) -> None:
@@ -349,9 +357,11 @@ def test_the_trainable_fused_path_gives_the_plain_gradients(env, simulated_data,
         (model(batch) ** 2).mean().backward()
         return [p.grad.clone() for p in model.parameters()] + [batch.pos.grad.clone()]
 
-    assert fused.trainable_usable(batch.pos)
-    trainable = gradients()
+    assert fused.trainable_usable(batch.pos) and fused.effect_sums_usable(batch.pos)
+    trainable = gradients()  # fused.TrainableLinear and EffectSums.backward
+    # against torch's own autograd: plain products, and the stage's message, aggregate and update
     monkeypatch.setattr(fused, "trainable_usable", lambda x: False)
+    monkeypatch.setattr(fused, "effect_sums_usable", lambda x: False)
     for got, plain in zip(trainable, gradients(), strict=True):
         torch.testing.assert_close(got, plain, rtol=1e-4, atol=1e-6)
 

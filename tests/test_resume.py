@@ -75,12 +75,9 @@ def assert_same_training_state(resumed: dict, uninterrupted: dict) -> None:
     for key, moments in theirs["state"].items():
         for name, value in moments.items():  # step, exp_avg, exp_avg_sq
             torch.testing.assert_close(mine["state"][key][name], value, rtol=0, atol=0)
-    # Lightning steps an epoch's plateau schedule after that epoch's checkpoint is saved, so a run resumed
-    # from it counts one schedule step fewer (docs/hard_cases.md); the rest of the schedule's state agrees.
-    (mine,), (theirs,) = resumed["lr_schedulers"], uninterrupted["lr_schedulers"]
-    assert theirs["last_epoch"] - mine.pop("last_epoch") in (0, 1)
-    theirs = {key: value for key, value in theirs.items() if key != "last_epoch"}
-    assert mine == theirs
+    # the plateau schedule is stepped before an epoch's checkpoints are written: its state is exact too
+    assert resumed["plateau_state"] == uninterrupted["plateau_state"]
+    assert uninterrupted["plateau_state"]["last_epoch"] == uninterrupted["epoch"] + 1  # a step per finished epoch
     for name, weight in uninterrupted["state_dict"].items():
         torch.testing.assert_close(resumed["state_dict"][name], weight, rtol=0, atol=0)
 

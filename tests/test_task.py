@@ -3,8 +3,9 @@ from torch_geometric.data import Batch
 
 from datamodules.pushforward import pushed_forward
 from dpi.graph.data import NodeType, RelationType
-from tasks.dynamics import add_input_noise
-from tests.helpers import samples_for, tiny_model
+from dpi.simulator import LearnedSimulator
+from tasks.dynamics import add_input_noise, add_position_noise, warmup_scale
+from tests.helpers import graph_part, samples_for, tiny_model
 
 
 def test_input_noise_moves_the_inputs_and_keeps_the_targets(simulated_data):
@@ -46,18 +47,19 @@ def test_pushforward_trains_on_the_models_own_prediction(simulated_data):
     h = dataset.history
     frames = [h + 10, h + 1, h + 2, h + 10]  # the second can take one step of its own, the others two
     batch = Batch.from_data_list([dataset[dataset.index.index((0, t))] for t in frames])
-    pushed = pushed_forward(StandStill(model), dataset, [(0, t) for t in frames], steps=[0, 2, 2, 2])
+    simulator = LearnedSimulator(StandStill(model), dataset.builder)
+    pushed = pushed_forward(simulator, dataset, [(0, t) for t in frames], steps=[0, 2, 2, 2])
     assert torch.equal(pushed.frame, batch.frame) and torch.equal(pushed.target_pos, batch.target_pos)
     particles = pushed.node_type == NodeType.PARTICLE
-    graphs = pushed.to_data_list()
+    graphs = [graph_part(pushed, k) for k in range(len(frames))]
     for key in ("edge_index", "pos", "vel", "target_pos"):  # no steps: the sample as it was
-        assert torch.equal(graphs[0][key], batch.get_example(0)[key])
+        assert torch.equal(graphs[0][key], graph_part(batch, 0)[key])
     for graph, t in zip(graphs[1:], frames[1:]):
         start = dataset[dataset.index.index((0, max(t - 2, h)))]
-        p = graph.node_type == NodeType.PARTICLE
+        p = graph["node_type"] == NodeType.PARTICLE
         # standing still: particles (and rest positions) are where they were at the start, not moving
-        torch.testing.assert_close(graph.pos[p], start.pos[p])
-        torch.testing.assert_close(graph.rest_pos[p], start.rest_pos[p])
+        torch.testing.assert_close(graph["pos"][p], start.pos[p])
+        torch.testing.assert_close(graph["rest_pos"][p], start.rest_pos[p])
         assert graph.vel[p, -1].abs().max() == 0
         # the fingers follow the truth; roots stay at their particles' mean
         truth = dataset[dataset.index.index((0, t))]
@@ -65,3 +67,22 @@ def test_pushforward_trains_on_the_models_own_prediction(simulated_data):
         torch.testing.assert_close(graph.pos[shapes], truth.pos[shapes])
         torch.testing.assert_close(graph.pos[roots], start.pos[roots])
     assert particles.sum() == batch.node_type.eq(NodeType.PARTICLE).sum()
+
+
+def test_position_noise_moves_positions_alone_and_roots_follow(simulated_data):
+    model = tiny_model("boxbath", simulated_data)
+    clean = Batch.from_data_list([samples_for(model, simulated_data, "boxbath")[5]])
+    torch.manual_seed(0)
+    noisy = add_position_noise(clean.clone(), 0.01)
+    particles = clean.node_type == NodeType.PARTICLE
+    moved = noisy.pos[particles] - clean.pos[particles]
+    assert 0.009 < moved.std().item() < 0.011
+    assert torch.equal(noisy.vel, clean.vel) and torch.equal(noisy.target_pos, clean.target_pos)
+    leaf, root = noisy.edge_index[:, noisy.relation_type == RelationType.LEAF_TO_ROOT]
+    r = torch.nonzero(noisy.node_type == NodeType.ROOT).flatten()[0]
+    torch.testing.assert_close(noisy.pos[r], noisy.pos[leaf[root == r]].mean(0))
+
+
+def test_the_rate_warms_up_linearly_over_the_first_steps():
+    assert [warmup_scale(step, 4) for step in range(6)] == [0.25, 0.5, 0.75, 1.0, 1.0, 1.0]
+    assert warmup_scale(0, 0) == 1.0  # no warm-up

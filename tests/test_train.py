@@ -2,11 +2,12 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
 
-from dpi.errors import ConfigError
+from dpi.errors import ConfigError, UserError
 from dpi.io.rollouts import RolloutFile
 from dpi.train import train
 from tests.helpers import ENVS, ROOT, compose_config, needs_reference, reference_dir
@@ -165,3 +166,56 @@ def test_training_ends_with_the_flex_rollouts_and_evaluate_reads_them_with_the_c
     # the same model on FleX rollout 0, normalised by its own training statistics (not FleX's stat.h5)
     assert evaluated["rollout_mse"] == pytest.approx(result["flex/rollout_mse_per_rollout"][0], rel=1e-5)
     assert evaluated["data"].endswith("data_FluidFall")
+
+
+def test_the_stability_leads_train_a_few_steps(simulated_data, tmp_path):
+    leads = ["model.layer_norm=true", "task.position_noise=0.003", "task.lr_warmup_steps=4", "callbacks=ema"]
+    result = run_train(tmp_path, simulated_data, "dpi", "boxbath", *leads, "callbacks.ema.update_starting_at_step=0")
+    assert result["train_steps"] == 2 and 0 < result["rollout_mse"] < math.inf and result["diverged_at_step"] is None
+    checkpoint = torch.load(tmp_path / "run" / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+    assert any("_norm." in key for key in checkpoint["state_dict"])
+    assert any("EMAWeightAveraging" in key for key in checkpoint["callbacks"])
+
+
+def test_a_diverging_validation_ends_the_run_and_says_where(simulated_data, tmp_path, capsys):
+    from tasks.divergence import DivergenceStop
+
+    stop = DivergenceStop("valid/rollout_mse", factor=10.0)
+    one_process = type("Strategy", (), {"reduce_boolean_decision": staticmethod(lambda decision, all=True: decision)})
+    trainer = type("Trainer", (), {"sanity_checking": False, "should_stop": False, "global_step": 0})()
+    trainer.strategy = one_process()
+    for step, value in ((100, 2.0), (200, 1.0), (300, 9.0), (400, 11.0)):
+        trainer.global_step, trainer.callback_metrics = step, {"valid/rollout_mse": torch.tensor(value)}
+        stop.on_validation_end(trainer, None)
+        assert trainer.should_stop == (step == 400) and (stop.diverged_at is not None) == (step == 400)
+    assert "diverged at step 400: valid/rollout_mse 11, above 10x the best (1 at step 200)" in capsys.readouterr().out
+    stop = DivergenceStop("valid/rollout_mse")
+    trainer.should_stop, trainer.callback_metrics = False, {"valid/rollout_mse": torch.tensor(float("nan"))}
+    stop.on_validation_end(trainer, None)
+    assert trainer.should_stop  # not finite: diverged at any factor
+
+
+def test_a_shipped_checkpoint_is_named_pretrained_and_an_unknown_name_lists_the_others(tmp_path):
+    from dpi import pretrained
+
+    (tmp_path / "ricegrip.ckpt").write_bytes(b"")
+    (tmp_path / "boxbath.ckpt").write_bytes(b"")
+    assert pretrained.resolve("pretrained:ricegrip", tmp_path) == tmp_path / "ricegrip.ckpt"
+    assert pretrained.resolve("outputs/run/checkpoints/best.ckpt", tmp_path) == Path(
+        "outputs/run/checkpoints/best.ckpt"
+    )
+    with pytest.raises(
+        UserError,
+        match=r"^ckpt=pretrained:ricegrp: no such shipped checkpoint; the package has: "
+        r"pretrained:boxbath, pretrained:ricegrip$",
+    ):
+        pretrained.resolve("pretrained:ricegrp", tmp_path)
+    with pytest.raises(UserError, match="the package has: none"):
+        pretrained.resolve("pretrained:ricegrip", tmp_path / "empty")
+
+
+def test_the_plateau_schedule_steps_once_an_epoch_when_validations_come_mid_epoch(simulated_data, tmp_path):
+    epochs = ["trainer.max_epochs=3", "trainer.max_steps=-1", "trainer.limit_train_batches=5"]
+    run_train(tmp_path, simulated_data, "dpi", "fluidfall", *epochs, "trainer.val_check_interval=0.5")
+    checkpoint = torch.load(tmp_path / "run" / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+    assert checkpoint["plateau_state"]["last_epoch"] == 3  # two validations an epoch, the second steps it

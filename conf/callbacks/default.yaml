@@ -3,6 +3,10 @@ model_checkpoint:            # best.ckpt: the validation that scored best on `se
   dirpath: ${paths.output_dir}/checkpoints
   monitor: ${select_on}
   divergence: .inf           # only a neighbour that is not finite rules a validation out (docs/hard_cases.md); 10: also one 10x away
+divergence_stop:             # a validation not finite or 1000x the best so far ends the run, saying so
+  _target_: tasks.divergence.DivergenceStop
+  monitor: ${select_on}
+  factor: 1000.0
 latest_checkpoint:           # last.ckpt: every validation's state, to resume from (ckpt_path=)
   _target_: lightning.pytorch.callbacks.ModelCheckpoint
   dirpath: ${paths.output_dir}/checkpoints

@@ -11,10 +11,11 @@ shapes: [finger_0, finger_1]
 # A finger relates to particles closer than this to its surface; with 0.15 m half-width fingers it is
 # the original rule (within 0.3 m of the finger's axis in the horizontal plane).
 contact_radius: 0.15
-# Sampled per rollout and fed to the model, scaled by their ranges: name -> [low, high].
+# Sampled per rollout and fed to the model, scaled by their ranges: name -> [low, high]. The plastic
+# threshold is not among them: every grip strains the clusters far past any threshold in FleX's range
+# (1e-5 to 5e-4), so it moves a grip's end by under 1e-4 m (docs/simulator.md) and cannot be identified.
 physical_params:
   cluster_stiffness: [0.3, 0.7]
-  cluster_plastic_threshold: [1.0e-5, 5.0e-4]
   cluster_plastic_creep: [0.1, 0.3]
 boundary: {lower: [null, 0.0, null], upper: [null, null, null]}
 finger: {half_extents: [0.15, 0.8, 0.15], height: 0.6, rest_distance: 1.8}
@@ -24,7 +25,7 @@ randomization:
   jitter: 0.35               # lattice points moved by up to this fraction of the spacing per axis: FleX samples
                              # a mesh, its nearest neighbours 0.07-0.10 m apart (compare_flex: spacing, neighbours)
   cluster_stiffness: [0.3, 0.7]
-  cluster_plastic_threshold: [1.0e-5, 5.0e-4]
+  cluster_plastic_threshold: [2.55e-4, 2.55e-4]  # fixed at the middle of FleX's range (see physical_params)
   cluster_plastic_creep: [0.1, 0.3]
   grip_offset: [0.0, 0.5]    # metres from the origin in the horizontal plane, at a uniform angle
   grip_gap: [0.7, 1.0]       # finger distance at the closest point

@@ -1,5 +1,5 @@
 # Every particle keeps its velocity: the floor every learned model must beat. Nothing to train.
-_target_: dpi.model.ConstantVelocity
+_target_: dpi.model.baselines.ConstantVelocity
 _partial_: true
 name: constant_velocity
 hierarchy: false

@@ -1,5 +1,5 @@
 # DPI-Net (Li et al. 2019): the paper's sizes.
-_target_: dpi.model.DPINet
+_target_: dpi.model.dpinet.DPINet
 _partial_: true              # the task adds env and statistics
 name: dpi
 hierarchy: true              # roots for the objects the env marks as hierarchical
@@ -15,6 +15,7 @@ target: velocity             # what the predictors output: velocity (the paper) 
 velocity_clip: null          # clamp normalised input velocities to +- this many standard deviations
 impl: fast                   # fast, or reference: the direct per-relation computation (same outputs, the speed baseline)
 precision: float32           # float32, or bf16: the propagation stages under bfloat16 autocast (faster on AMX CPUs and GPUs)
+layer_norm: false            # LayerNorm in the encoders and node updates (GNS-style; not the paper)
 relations: radius            # particle relations: radius (rebuilt each step), complete, static (HRN)
 hierarchy_all: false         # roots for every object, not only those the env marks
 max_particles: null          # refuse larger scenes (for the complete graph)

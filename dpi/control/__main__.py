@@ -20,7 +20,7 @@ from dpi.control.methods import Planner, PlanSettings, check_methods
 from dpi.control.scenes import control_for
 from dpi.entry import finish, json_safe, output_dir, setup_process
 from dpi.errors import UserError, exit_on_user_error
-from dpi.graph.builder import GraphBuilder
+from dpi.simulator import LearnedSimulator
 from dpi.visual.control import write_episode_figure
 from tasks.checkpoints import load_task
 
@@ -50,8 +50,7 @@ def control(cfg: DictConfig) -> dict:
         id_lr=float(c.id_lr),
         batch=int(c.batch),
     )
-    model = task.model
-    planner = Planner(model, GraphBuilder(model.scene, **model.graph_settings), scene, settings)
+    planner = Planner(LearnedSimulator(task.model), scene, settings)
     run_dir = output_dir(cfg)
     episodes = range(int(c.first_episode), int(c.first_episode) + int(c.episodes))
     per_method: dict[str, list] = {m: [] for m in methods}
@@ -110,7 +109,7 @@ def summary(env: str, episodes: int, per_method: dict[str, list], truths: list[d
     return out
 
 
-@hydra.main(config_path="../../conf", config_name="control", version_base="1.3")
+@hydra.main(config_path="pkg://dpi.conf", config_name="control", version_base="1.3")
 @exit_on_user_error
 def main(cfg: DictConfig) -> None:
     output_dir(cfg)

@@ -19,14 +19,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import torch
-from torch_geometric.data import Batch
 
 from dpi.control.episode import Episode
 from dpi.control.plan_rollout import rollout_plans
 from dpi.errors import ConfigError
-from dpi.graph.builder import GraphBuilder
+from dpi.graph.data import ParticleGraph
 from dpi.metrics import chamfer_distance
-from dpi.rollout import predict_positions
+from dpi.simulator import LearnedSimulator
 from dpi.state import read_states
 
 METHODS = ("random", "rs", "rs_to", "rs_to_mpc", "rs_to_id")
@@ -71,17 +70,18 @@ class ExecutedSteps:
     does not depend on the physical parameters, so the graphs are built once, in one batch, and only
     the parameters change between calls of `error`. Shapes: T graphs; (T, N, 3) twice."""
 
-    graph: Batch
+    graph: ParticleGraph
     following: torch.Tensor
     following_rest: torch.Tensor | None
 
     @classmethod
-    def of(cls, episode: Episode, builder: GraphBuilder, structure, since: int) -> ExecutedSteps:
+    def of(cls, episode: Episode, simulator: LearnedSimulator, structure, since: int) -> ExecutedSteps:
         """The steps from recorded frame `since` (at the earliest frame H, where training's states begin)."""
-        scene = builder.scene
+        scene = simulator.scene
         steps = range(max(since, scene.history), len(episode.positions) - 1)
         pairs = [read_states(episode, t, scene.history, scene.dt, scene.has_plastic) for t in steps]
-        graph = Batch.from_data_list([builder.graph(structure, now) for now, _ in pairs])
+        params = torch.zeros(len(pairs), len(scene.physical_params))  # set by each call of `error`
+        graph = simulator.graph([structure] * len(pairs), [now for now, _ in pairs], params)
         rest = torch.stack([after.rest_positions for _, after in pairs]).float() if scene.has_plastic else None
         return cls(graph, torch.stack([after.positions for _, after in pairs]).float(), rest)
 
@@ -89,11 +89,11 @@ class ExecutedSteps:
     def steps(self) -> int:
         return self.graph.num_graphs
 
-    def error(self, model: torch.nn.Module, params: torch.Tensor) -> torch.Tensor:
+    def error(self, simulator: LearnedSimulator, params: torch.Tensor) -> torch.Tensor:
         """The model's one-step MSE over the steps under `params` (1, P), all steps in one batch (the
         training loss, actual plus rest positions); differentiable in `params`."""
         self.graph.params = params.expand(self.steps, -1)  # one row per graph, as a collated batch holds them
-        actual, rest = predict_positions(model, self.graph, like=self.following)
+        actual, rest = simulator.predict(self.graph, like=self.following)
         loss = ((actual.view_as(self.following) - self.following) ** 2).sum(-1).mean()
         if self.following_rest is not None:
             loss = loss + ((rest.view_as(self.following_rest) - self.following_rest) ** 2).sum(-1).mean()
@@ -103,8 +103,9 @@ class ExecutedSteps:
 class Planner:
     """Plans for one scene's control (`dpi.control.scenes`) with a learned model."""
 
-    def __init__(self, model: torch.nn.Module, builder: GraphBuilder, control, settings: PlanSettings):
-        self.model, self.builder, self.control, self.settings = model.eval(), builder, control, settings
+    def __init__(self, simulator: LearnedSimulator, control, settings: PlanSettings):
+        self.simulator, self.control, self.settings = simulator, control, settings
+        model = simulator.model.eval()
         self.history = model.scene.history
         self.model_steps = 0
         self._plans: dict = {}
@@ -115,7 +116,7 @@ class Planner:
     # The model side -----------------------------------------------------------------------------
 
     def structure(self, episode: Episode):
-        return self.builder.structure(
+        return self.simulator.builder.structure(
             episode.positions[0],
             episode.material,
             np.zeros(len(episode.x), np.int64),
@@ -126,7 +127,7 @@ class Planner:
 
     def true_params(self, episode: Episode) -> torch.Tensor:
         """The episode's physical parameters, scaled as the model reads them. Shapes: (1, P)."""
-        return self.builder.physical_params(episode.attrs, where="control episode")
+        return self.simulator.physical_params(episode.attrs, where="control episode")
 
     def final_positions(self, episode: Episode, structure, plans: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
         """The model's prediction of where the particles end under each plan. Shapes: (K, ...) -> (K, N, 3)."""
@@ -137,8 +138,7 @@ class Planner:
         size = max(int(self.settings.batch), 1)
         chunks = [
             rollout_plans(
-                self.model,
-                self.builder,
+                self.simulator,
                 structure,
                 window,
                 rest_window,
@@ -194,12 +194,12 @@ class Planner:
         simulator executed since recorded frame `since` (ExecutedSteps): Adam from the current
         estimate; the estimate with the smallest error seen is kept. A rollout's error over the whole
         grip pointed further from the truth (docs/control.md). Shapes: (1, P) -> (1, P)."""
-        executed = ExecutedSteps.of(episode, self.builder, structure, since)
+        executed = ExecutedSteps.of(episode, self.simulator, structure, since)
         estimate = params.clone().requires_grad_(True)
         optimiser = torch.optim.Adam([estimate], lr=self.settings.id_lr)
         best, best_loss = params.clone(), float("inf")
         for _ in range(self.settings.id_iterations):
-            loss = executed.error(self.model, estimate)
+            loss = executed.error(self.simulator, estimate)
             self.model_steps += executed.steps
             if loss.item() < best_loss:
                 best, best_loss = estimate.detach().clone(), loss.item()
@@ -279,6 +279,6 @@ class Planner:
 
     def _named(self, params: torch.Tensor) -> dict[str, float]:
         out = {}
-        for (name, low, high), value in zip(self.builder.scene.physical_params, params[0].tolist()):
+        for (name, low, high), value in zip(self.simulator.scene.physical_params, params[0].tolist()):
             out[name] = low + value * (high - low)
         return out

@@ -9,16 +9,13 @@ from dataclasses import replace
 
 import torch
 
-from dpi.graph.batched import StructureBatch, build_batch
-from dpi.graph.builder import GraphBuilder, RolloutStructure
 from dpi.io.rollouts import derive_velocities
-from dpi.rollout import predict_positions
-from dpi.state import FrameState, advance
+from dpi.simulator import LearnedSimulator, RolloutStructure
+from dpi.state import FrameState
 
 
 def rollout_plans(
-    model: torch.nn.Module,
-    builder: GraphBuilder,
+    simulator: LearnedSimulator,
     structure: RolloutStructure,
     window: torch.Tensor,
     rest_window: torch.Tensor | None,
@@ -35,18 +32,20 @@ def rollout_plans(
     Shapes: window, rest_window (H + 2, N, 3); shape_positions (K, H + 1 + T, S, 3); shape_quats
     (K, H + 1 + T, S, 4); params (K, P) -> (K, N, 3).
     """
-    dt = model.scene.dt
+    dt = simulator.scene.dt
     history = window.shape[0] - 2
     count, steps = shape_positions.shape[0], shape_positions.shape[1] - history - 1
-    shape_motion = (shape_positions[:, 1:] - shape_positions[:, :-1]) / dt  # (K, H + T, S, 3)
+    motion = (shape_positions[:, 1:] - shape_positions[:, :-1]) / dt  # (K, H + T, S, 3)
 
     def shapes_at(c: int, k: int) -> FrameState:
-        """Plan c's shapes at frame t + k, with their motion over steps t+k-H .. t+k."""
+        """Plan c's shapes at frame t + k, with their motion over steps t+k-H .. t+k (at the plan's
+        end, where no step follows, over the steps before: as dpi.state repeats a rollout's last)."""
+        first = min(k, steps - 1) if steps else 0
         return FrameState(
             None,
             None,
             shape_positions=shape_positions[c, history + k],
-            shape_velocities=shape_motion[c, k : k + history + 1].transpose(0, 1),
+            shape_velocities=motion[c, first : first + history + 1].transpose(0, 1),
             shape_quats=shape_quats[c, history + k],
         )
 
@@ -66,19 +65,5 @@ def rollout_plans(
         )
         for c in range(count)
     ]
-    n = structure.num_particles
-    actual = positions.expand(count, -1, -1)
-    together = StructureBatch.of([structure] * count) if count > 1 else None
-    for k in range(steps):
-        if count == 1:
-            graph = builder.graph(structure, states[0], params=params)
-        else:
-            graph = build_batch(builder, together, states, params)
-        actual, rest_next = predict_positions(model, graph, like=positions)
-        actual = actual.reshape(count, n, 3)
-        rest_next = rest_next.reshape(count, n, 3) if rest_next is not None else [None] * count
-        if k + 1 < steps:
-            states = [
-                advance(state, actual[c], rest_next[c], shapes_at(c, k + 1), dt) for c, state in enumerate(states)
-            ]
-    return actual
+    final = simulator.unroll([structure] * count, states, params, [steps] * count, shapes_at)
+    return torch.stack([state.positions for state in final])

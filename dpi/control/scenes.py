@@ -145,7 +145,7 @@ class GripControl:
             self.object = fill_mesh(initial, int(fill), float(initial_size), solver_params(env, 1.0).margin)
         self.dt = float(env.dt)
         self.frames = int(env.frames)  # per grip
-        self.physical_params = ricegrip.PLASTIC_PARAMS
+        self.physical_params = tuple(env.physical_params)  # those the model reads (the threshold is fixed)
         r = env.randomization
         self.reach = float(r.grip_offset[1])
         self.gap = (float(r.grip_gap[0]), float(r.grip_gap[1]))

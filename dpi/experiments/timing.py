@@ -11,7 +11,6 @@ a later report time the runs of an earlier one again beside new ones.
 from __future__ import annotations
 
 import statistics
-import time
 from pathlib import Path
 
 import torch
@@ -20,12 +19,11 @@ from tqdm import tqdm
 
 from dpi.evaluation import flex_dir, load_rollouts
 from dpi.experiments.runs import Run
-from dpi.graph.builder import GraphBuilder
 from dpi.io.rollouts import Rollout, RolloutSet, split_paths
 from dpi.io.stats import load_or_compute_stats
 from dpi.model.build import build_model
-from dpi.rollout import StepTimer, predict_positions, rollout_statics
 from dpi.scene import Scene
+from dpi.simulator import LearnedSimulator, StepTimer, StructureBatch
 from dpi.state import read_states
 from tasks.checkpoints import load_task
 
@@ -46,20 +44,14 @@ def run_model(run: Run, data_dir: Path | None = None) -> torch.nn.Module:
 
 
 @torch.no_grad()
-def time_steps(model: torch.nn.Module, builder: GraphBuilder, rollout: Rollout, where: str) -> StepTimer:
-    """One forward step from the ground-truth state of every frame after the history, timed."""
-    scene, timer = builder.scene, StepTimer()
-    structure, params = rollout_statics(builder, rollout, where)
+def time_steps(simulator: LearnedSimulator, rollout: Rollout, where: str) -> StepTimer:
+    """One step from the ground-truth state of every frame after the history, timed."""
+    scene, timer = simulator.scene, StepTimer()
+    structure = StructureBatch.of([simulator.structure(rollout, where)])
+    params = simulator.physical_params(rollout.attrs, where)
     for t in range(scene.history, rollout.num_frames - 1):
         state = read_states(rollout, t, scene.history, scene.dt, scene.has_plastic)[0]
-        started = time.perf_counter()
-        graph = builder.graph(structure, state, params=params)
-        built = time.perf_counter()
-        predict_positions(model, graph, like=state.positions)
-        timer.graph_seconds += built - started
-        timer.model_seconds += time.perf_counter() - built
-        timer.relations += graph.edge_index.shape[1]
-        timer.steps += 1
+        simulator.step(structure, [state], params, timer)
     return timer
 
 
@@ -85,11 +77,11 @@ def time_runs(runs: list[Run], reference_dir: str | Path, steps: int, repeats: i
         if run.env not in frames and run.joined_from is None:
             frames[run.env], data_dirs[run.env] = timing_frames(run, reference_dir, steps), run.data_dir
     models = [run_model(run, data_dirs[run.env]) for run in tqdm(runs, desc="loading models", unit="run")]
-    builders = [GraphBuilder(m.scene, **m.graph_settings) for m in models]
+    simulators = [LearnedSimulator(m) for m in models]
     passes: list[list[StepTimer]] = [[] for _ in runs]
     for attempt in tqdm(range(repeats + 1), desc="timing passes", unit="pass"):
-        for i, (run, model, builder) in enumerate(zip(runs, models, builders)):
-            timer = time_steps(model, builder, frames[run.env][0], where=str(run.dir))
+        for i, (run, simulator) in enumerate(zip(runs, simulators)):
+            timer = time_steps(simulator, frames[run.env][0], where=str(run.dir))
             if attempt > 0:  # the first pass warms caches and allocators
                 passes[i].append(timer)
     results = []

@@ -1,6 +1,7 @@
-"""Interaction graphs: radius relations, shape contacts, hierarchy of roots, batched as PyG data."""
+"""Interaction graphs: radius relations, shape contacts, hierarchy of roots, batched as PyG data. The
+builders (`builder`, `batched`) are for the learned simulator and the datamodule; the rest of the
+project reads graphs through these types."""
 
-from dpi.graph.builder import GraphBuilder, RolloutStructure
 from dpi.graph.data import NodeType, ParticleGraph, RelationType
 
-__all__ = ["GraphBuilder", "RolloutStructure", "NodeType", "ParticleGraph", "RelationType"]
+__all__ = ["NodeType", "ParticleGraph", "RelationType"]

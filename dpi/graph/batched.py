@@ -1,7 +1,7 @@
-"""Graphs of many rollouts built as one batch: what `Batch.from_data_list` of their graphs gives, made
-with a fixed number of tensor operations instead of one builder call per rollout (control's 20
-candidates, rollouts advanced together). Node and relation order are those of `Batch.from_data_list`,
-so a model computes the same numbers from either.
+"""Graphs of one or many rollouts built as one batch, with a fixed number of tensor operations instead
+of one builder call per rollout (training batches, control's 20 candidates, rollouts advanced
+together). Node and relation order are those of `Batch.from_data_list` of the rollouts' graphs built
+one by one, so a model computes the same numbers from either.
 """
 
 from __future__ import annotations
@@ -10,7 +10,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
-from torch_geometric.data import Batch
 
 from dpi.graph.builder import (
     GraphBuilder,
@@ -26,6 +25,12 @@ from dpi.graph.neighbors import grid_cells, grid_pairs, radius_pairs
 from dpi.graph.shapes import quat_to_matrix, rotated_box_distance
 from dpi.sim.kernels import TABLE_CELLS_MIN, TABLE_CELLS_PER_PARTICLE
 from dpi.state import FrameState
+
+
+def joined(parts: Sequence[torch.Tensor]) -> torch.Tensor:
+    """The rollouts' rows one after another; a single rollout's as they are (no copy, so that gradients
+    reach it as they would without the batch)."""
+    return parts[0] if len(parts) == 1 else torch.cat(list(parts))
 
 
 def _offsets(counts: torch.Tensor) -> torch.Tensor:
@@ -117,65 +122,99 @@ class StructureBatch:
     def num_shapes(self) -> int:
         return self.structures[0].num_shapes
 
+    def at_shape_nodes(self, shape_values: torch.Tensor) -> torch.Tensor:
+        """The shapes' rows (K * S, D) placed at their nodes, zero elsewhere. Shapes: -> (n, D)."""
+        return shape_values.new_zeros(len(self.node_source), shape_values.shape[1]).index_copy(
+            0, self.shape_node, shape_values
+        )
+
     def nodes(self, particle_values: torch.Tensor, shape_values: torch.Tensor) -> torch.Tensor:
         """Per-node rows from the batch's particle rows (P, ...) and shape rows (K * S, ...), roots the
         mean of their particles: each rollout's `node_rows`, stacked."""
-        return node_rows(self.root_means, particle_values, shape_values).index_select(0, self.node_source)
+        rows = node_rows(self.root_means, particle_values, shape_values)
+        return rows if self.num_graphs == 1 else rows.index_select(0, self.node_source)
 
 
 def build_batch(
-    builder: GraphBuilder, batch: StructureBatch, states: Sequence[FrameState], params: torch.Tensor
+    builder: GraphBuilder,
+    batch: StructureBatch,
+    states: Sequence[FrameState],
+    params: torch.Tensor,
+    targets: Sequence[FrameState] | None = None,
+    collated: bool = True,
+    **graph_attrs,
 ) -> ParticleGraph:
-    """The graphs of K states (state c of rollout c of `batch`) as one batch.
+    """The graphs of K states (state c of rollout c of `batch`) as one batch, with the states at t + 1
+    as training targets where `targets` are given. Every graph of the project is built here.
 
-    Equal to `Batch.from_data_list([builder.graph(structure_c, state_c, params=params[c:c+1])])` in
-    every tensor the model reads; built per rollout and collated where the batched path does not apply
-    (relations other than `radius`, a backend other than `grid`, positions too far apart for the grid).
+    Equal in every tensor to `Batch.from_data_list` of the K graphs built one by one (each a batch of
+    one with `collated=False`: no `batch` or `ptr`, as a dataset item). `graph_attrs` are per-graph
+    values (e.g. `rollout`, `frame`: (K,) tensors, or ints for one graph).
 
     Shapes: params (K, P).
     """
-    positions = torch.cat([s.positions for s in states])
-    pairs = _batch_pairs(builder, batch, positions)
-    if pairs is None:
-        graphs = [
-            builder.graph(x, s, params=params[c : c + 1]) for c, (x, s) in enumerate(zip(batch.structures, states))
-        ]
-        return Batch.from_data_list(graphs)
     s = batch.num_shapes
-    shape_positions = torch.cat([x.shape_positions for x in states])
-    shape_velocities = torch.cat([x.shape_velocities for x in states])
+    positions = joined([x.positions for x in states])
+    shape_positions = joined([x.shape_positions for x in states])
+    shape_velocities = joined([x.shape_velocities for x in states])
+    pairs = _batch_pairs(builder, batch, positions)
     edge_index, relation_type = _batch_relations(builder, batch, pairs, positions, shape_positions, states)
+    labels = batch.labels if collated else {k: v for k, v in batch.labels.items() if k != "batch"}
     graph = ParticleGraph(
         edge_index=edge_index,
         relation_type=relation_type,
-        **batch.labels,
-        ptr=batch.ptr,
-        num_objects=batch.num_objects,
+        **labels,
+        num_objects=batch.num_objects if collated else int(batch.num_objects[0]),
         num_nodes=len(batch.node_source),
         pos=batch.nodes(positions, shape_positions),
-        vel=batch.nodes(torch.cat([x.velocities for x in states]), shape_velocities),
+        vel=batch.nodes(joined([x.velocities for x in states]), shape_velocities),
         params=params,
+        **graph_attrs,
     )
+    if collated:
+        graph.ptr = batch.ptr
     if states[0].rest_positions is not None:
-        graph.rest_pos = batch.nodes(torch.cat([x.rest_positions for x in states]), shape_positions)
-        graph.rest_vel = batch.nodes(torch.cat([x.rest_velocities for x in states]), shape_velocities)
+        graph.rest_pos = batch.nodes(joined([x.rest_positions for x in states]), shape_positions)
+        graph.rest_vel = batch.nodes(joined([x.rest_velocities for x in states]), shape_velocities)
     if s:
-        quats = torch.cat([as_real(x.shape_quats) for x in states])
-        graph.quat = quats.new_zeros(len(batch.node_source), quats.shape[1]).index_copy(0, batch.shape_node, quats)
+        graph.quat = batch.at_shape_nodes(joined([as_real(x.shape_quats) for x in states]))
         graph.half_extents = batch.half_extents
+    if targets is not None:
+        target_shapes = joined([x.shape_positions for x in targets])
+        graph.target_pos = batch.nodes(joined([x.positions for x in targets]), target_shapes)
+        if targets[0].rest_positions is not None:
+            graph.target_rest_pos = batch.nodes(joined([x.rest_positions for x in targets]), target_shapes)
+        if s:
+            graph.target_quat = batch.at_shape_nodes(joined([as_real(x.shape_quats) for x in targets]))
     return graph
 
 
-def _batch_pairs(builder: GraphBuilder, batch: StructureBatch, positions: torch.Tensor) -> torch.Tensor | None:
-    """Radius pairs of every rollout, in the batch's particle numbering, sorted by (receiver, sender);
-    None where the batched path does not apply. One grid search for all (each rollout moved to its own
-    stretch of x in float64, so no pair joins two); a rollout spread over too many cells for a dense
-    grid (one that diverges) is searched alone, as it would make every lookup of the shared grid slow.
+def _batch_pairs(builder: GraphBuilder, batch: StructureBatch, positions: torch.Tensor) -> torch.Tensor:
+    """Particle pairs of every rollout (`GraphBuilder.particle_pairs`), in the batch's particle
+    numbering, rollout after rollout. Radius pairs on the grid come from one search for all rollouts
+    where that applies (`_shared_grid_pairs`), else from one search per rollout.
 
     Shapes: positions (P, 3) -> (2, E) sender, receiver.
     """
-    if builder.relations_mode != "radius" or builder.neighbor_backend != "grid":
-        return None
+    if builder.relations_mode == "radius" and builder.neighbor_backend == "grid":
+        pairs = _shared_grid_pairs(builder, batch, positions)
+        if pairs is not None:
+            return pairs
+    ptr = batch.particle_ptr
+    return torch.cat(
+        [builder.particle_pairs(x, positions[ptr[c] : ptr[c + 1]]) + ptr[c] for c, x in enumerate(batch.structures)],
+        1,
+    )
+
+
+def _shared_grid_pairs(builder: GraphBuilder, batch: StructureBatch, positions: torch.Tensor) -> torch.Tensor | None:
+    """Radius pairs of every rollout sorted by (receiver, sender), from one grid search for all (each
+    rollout moved to its own stretch of x in float64, so no pair joins two); a rollout spread over too
+    many cells for a dense grid (one that diverges) is searched alone, as it would make every lookup of
+    the shared grid slow. None where the grid cannot take the points.
+
+    Shapes: positions (P, 3) -> (2, E) sender, receiver.
+    """
     radius = builder.scene.neighbor_radius
     points = positions.detach().float()
     graph_of, ptr = batch.particle_graph, batch.particle_ptr
@@ -206,8 +245,8 @@ def _batch_relations(
     shape_positions: torch.Tensor,
     states: Sequence[FrameState],
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """`GraphBuilder.relations` of every rollout, in the batch's node numbering and in the order of
-    their collated graphs: per rollout its particle, contact and root relations. Shapes: -> (2, E), (E,)."""
+    """Every rollout's relations, in the batch's node numbering and in the order of their collated
+    graphs: per rollout its particle, contact and root relations. Shapes: -> (2, E), (E,)."""
     k = batch.num_graphs
     pairs = outside_rigid(pairs, batch.instance, batch.rigid_object)
     leaf_counts = torch.bincount(batch.particle_graph.index_select(0, pairs[1]), minlength=k)
@@ -233,8 +272,9 @@ def _batch_contacts(
     shape_positions: torch.Tensor,
     states: Sequence[FrameState],
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Shape-particle relations of every rollout (`contact_pairs`), per rollout by shape then particle,
-    and how many each rollout has. Shapes: -> (2, C) sender shape node, receiver particle node; (K,)."""
+    """Shape-particle relations of every rollout (`contact_pairs`: within the contact radius of a box,
+    every pair for `relations=complete`), per rollout by shape then particle, and how many each has.
+    Shapes: -> (2, C) sender shape node, receiver particle node; (K,)."""
     k, s = batch.num_graphs, batch.num_shapes
     if not s:
         return torch.zeros(2, 0, dtype=torch.long), torch.zeros(k, dtype=torch.long)
@@ -242,7 +282,8 @@ def _batch_contacts(
     rotation = quat_to_matrix(torch.stack([x.shape_quats.detach() for x in states]))  # (K, S, 3, 3)
     centres = shape_positions.detach().view(k, s, 3)
     near = rotated_box_distance(positions.detach(), centres[graph_of], rotation[graph_of], batch.extents[graph_of])
-    shape, particle = torch.nonzero(near.T < builder.scene.contact_radius, as_tuple=True)
+    radius = float("inf") if builder.relations_mode == "complete" else builder.scene.contact_radius
+    shape, particle = torch.nonzero(near.T < radius, as_tuple=True)
     graph = graph_of.index_select(0, particle)
     order = torch.argsort(graph, stable=True)  # per rollout, by shape then particle
     shape, particle, graph = shape[order], particle[order], graph[order]

@@ -1,4 +1,5 @@
-"""Per-sample graph construction from the scene description and the current state."""
+"""What a rollout's graphs are made of, from the scene description: its fixed structure (objects,
+roots, their relations) and a state's particle pairs (dpi.graph.batched assembles the graphs)."""
 
 from __future__ import annotations
 
@@ -9,13 +10,11 @@ import numpy as np
 import torch
 
 from dpi.errors import ConfigError, NotApplicable, UserError
-from dpi.graph.data import FIRST_SHAPE_KIND, ROOT_KIND, NodeType, ParticleGraph, RelationType
+from dpi.graph.data import FIRST_SHAPE_KIND, ROOT_KIND, NodeType, RelationType
 from dpi.graph.hierarchy import object_roots
 from dpi.graph.neighbors import DEFAULT_BACKEND, radius_pairs
-from dpi.graph.shapes import contact_pairs
 from dpi.materials import Material
 from dpi.scene import Scene
-from dpi.state import FrameState
 
 
 @dataclass
@@ -73,10 +72,9 @@ RELATIONS = ("radius", "complete", "static")
 
 
 class GraphBuilder:
-    """Builds ParticleGraphs for one scene.
-
-    `structure()` fixes a rollout's objects and roots (from its first frame); `relations()` rebuilds
-    the radius and contact relations from current positions; `graph()` assembles a sample.
+    """What the graphs of one scene are made of: `structure()` fixes a rollout's objects and roots (from
+    its first frame); `particle_pairs()` finds a state's particle relations. `dpi.graph.batched`
+    assembles the graphs (of one rollout or many) from these.
 
     `relations` picks the particle-particle relations: `radius` (DPI-Net: pairs within the neighbour
     radius, every step), `complete` (interaction networks: all pairs; scenes up to `max_particles`),
@@ -162,71 +160,18 @@ class GraphBuilder:
                 f"{where}: shape_half_extents: {num_shapes} shapes, env.shapes lists {self.scene.num_shapes}"
             )
 
-    def relations(
-        self,
-        structure: RolloutStructure,
-        positions: torch.Tensor,
-        shape_positions: torch.Tensor,
-        shape_quats: torch.Tensor,
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """All relations of a sample, sorted by type. Shapes: -> edge_index (2, E), relation_type (E,).
-
-        Which relations exist is not differentiated (control differentiates through the features only)."""
-        positions, shape_positions, shape_quats = positions.detach(), shape_positions.detach(), shape_quats.detach()
-        leaf = outside_rigid(self._particle_pairs(structure, positions), structure.instance, structure.rigid_object)
-        radius = float("inf") if self.relations_mode == "complete" else self.scene.contact_radius
-        particle, shape = contact_pairs(positions, shape_positions, shape_quats, structure.half_extents, radius)
-        contact = torch.stack([shape + structure.num_particles, particle])
-        edge_index = torch.cat([leaf, contact, structure.root_index], dim=1)
-        relation_type = torch.cat(
-            [
-                torch.full((leaf.shape[1],), RelationType.PARTICLE_PARTICLE, dtype=torch.long),
-                torch.full((contact.shape[1],), RelationType.SHAPE_PARTICLE, dtype=torch.long),
-                structure.root_type,
-            ]
-        )
-        return edge_index, relation_type
-
-    def _particle_pairs(self, structure: RolloutStructure, positions: torch.Tensor) -> torch.Tensor:
-        """Shapes: -> (2, E) sender, receiver."""
+    def particle_pairs(self, structure: RolloutStructure, positions: torch.Tensor) -> torch.Tensor:
+        """One rollout's particle-particle pairs at these positions, before the rigid filter
+        (`outside_rigid`). Which relations exist is not differentiated (control differentiates through
+        the features only). Shapes: positions (N, 3) -> (2, E) sender, receiver."""
         if self.relations_mode == "complete":
             n = structure.num_particles
             return torch.stack(torch.meshgrid(torch.arange(n), torch.arange(n), indexing="xy")).reshape(2, -1)
-        pairs = radius_pairs(positions, self.scene.neighbor_radius, self.neighbor_backend)
+        pairs = radius_pairs(positions.detach(), self.scene.neighbor_radius, self.neighbor_backend)
         if self.relations_mode == "static":
             between = structure.instance[pairs[0]] != structure.instance[pairs[1]]
             pairs = torch.cat([structure.within_object, pairs[:, between]], dim=1)
         return pairs
-
-    def graph(
-        self, structure: RolloutStructure, state: FrameState, target: FrameState | None = None, **graph_attrs
-    ) -> ParticleGraph:
-        """A sample at time t from its state (and the state at t + 1 as targets)."""
-        edge_index, relation_type = self.relations(structure, state.positions, state.shape_positions, state.shape_quats)
-        s = structure.num_shapes
-        data = ParticleGraph(
-            edge_index=edge_index,
-            relation_type=relation_type,
-            **structure.node_labels,
-            num_objects=len(self.scene.objects) + s,
-            num_nodes=structure.num_nodes,
-            pos=node_rows(structure.root_means, state.positions, state.shape_positions),
-            vel=node_rows(structure.root_means, state.velocities, state.shape_velocities),
-            **graph_attrs,
-        )
-        if state.rest_positions is not None:
-            data.rest_pos = node_rows(structure.root_means, state.rest_positions, state.shape_positions)
-            data.rest_vel = node_rows(structure.root_means, state.rest_velocities, state.shape_velocities)
-        if s:
-            data.quat = shape_rows(structure, state.shape_quats)
-            data.half_extents = shape_rows(structure, structure.half_extents)
-        if target is not None:
-            data.target_pos = node_rows(structure.root_means, target.positions, target.shape_positions)
-            if target.rest_positions is not None:
-                data.target_rest_pos = node_rows(structure.root_means, target.rest_positions, target.shape_positions)
-            if s:
-                data.target_quat = shape_rows(structure, target.shape_quats)
-        return data
 
     def physical_params(self, attrs: dict, where: str = "rollout") -> torch.Tensor:
         """The scene's per-rollout physical parameters scaled to [0, 1] by their ranges. Shapes: (1, P)."""

@@ -38,10 +38,17 @@ class ParticleGraph(Data):
         material (n,) long (-1 for shapes); object_index (n,) long, unique per
         object within a graph and offset by `num_objects` when batched
         pos (n, 3), vel (n, H + 1, 3): positions at t and velocities at t-H..t (roots: member means)
-        target_pos (n, 3): positions at t + 1; params (1, P): physical parameters scaled to [0, 1]
+        target_pos (n, 3): positions at t + 1; params (K, P): each graph's physical parameters scaled
+        to [0, 1] (K graphs in a batch, 1 alone); a batch also holds batch (n,) and ptr (K + 1,)
         plastic scenes: rest_pos (n, 3), rest_vel (n, H + 1, 3), target_rest_pos (n, 3)
         scenes with shapes: quat (n, 4), target_quat (n, 4), half_extents (n, 3) (zero off shapes)
     """
+
+    @property
+    def num_graphs(self) -> int:
+        """Graphs in a batch built together (`ptr` marks where each starts); one without `ptr`."""
+        ptr = self.get("ptr")
+        return 1 if ptr is None else len(ptr) - 1
 
     def __inc__(self, key: str, value: Any, *args, **kwargs) -> Any:
         if key == "object_index":

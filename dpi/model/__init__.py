@@ -1,7 +1,2 @@
-"""DPI-Net, its propagation stages, motion heads and baselines."""
-
-from dpi.model.baselines import ConstantVelocity
-from dpi.model.dpinet import DPINet
-from dpi.model.propagation import PropagationStage
-
-__all__ = ["ConstantVelocity", "DPINet", "PropagationStage"]
+"""DPI-Net (`dpinet`), its propagation stages, motion heads and baselines. Nothing is re-exported here,
+so a module of the package that imports a sibling (`from dpi.model import fused`) runs no other."""

@@ -87,6 +87,8 @@ class DPINet(nn.Module):
     `impl`: `fast` (PropagationStage) or `reference` (ReferencePropagationStage: the direct computation,
     the same weights and outputs, the baseline for speed).
 
+    `layer_norm`: LayerNorm in each stage's encoders and node updates (PropagationStage; not the paper's).
+
     `precision`: `bf16` runs the propagation stages under bfloat16 autocast (AMX units on recent CPUs,
     tensor cores on GPUs; docs/speed.md gives its speed and error), features and heads in float32.
 
@@ -115,6 +117,7 @@ class DPINet(nn.Module):
         velocity_clip: float | None = None,
         impl: str = "fast",
         precision: str = "float32",
+        layer_norm: bool = False,
         name: str = "dpi",
     ):
         super().__init__()
@@ -136,7 +139,7 @@ class DPINet(nn.Module):
         self.stages = nn.ModuleDict(
             {
                 spec.name: STAGES[impl](
-                    f.node_dim, f.relation_dim, spec.steps, particle_hidden, relation_hidden, effect
+                    f.node_dim, f.relation_dim, spec.steps, particle_hidden, relation_hidden, effect, layer_norm
                 )
                 for spec in self.specs
             }

@@ -74,6 +74,18 @@ def linear(
     return result if out is None else out.copy_(result)
 
 
+def has_onednn() -> bool:
+    """Whether this torch has oneDNN's fused linear (`onednn_linear`)."""
+    return MKLDNN_LINEAR is not None
+
+
+def onednn_linear(x: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """x W^T by oneDNN's linear alone (no bias, no ReLU), as the fast path calls it above `TORCH_ROWS`
+    rows, where `has_onednn()`. For timing products against torch's own (the step floor).
+    Shapes: x (m, in), weight (out, in) -> (m, out)."""
+    return MKLDNN_LINEAR(x, weight.contiguous(), None, "none", [], "")
+
+
 ROW_BLOCK = 256
 
 
@@ -114,6 +126,34 @@ class TrainableLinear(torch.autograd.Function):
         grad_weight = grad.t().mm(x) if needs_weight else None
         grad_bias = grad.sum(0) if needs_bias else None
         return grad_x, grad_weight, grad_bias, None
+
+
+# (weight, bias, relu after it): one layer of a chain of products
+Layer = tuple[torch.Tensor, "torch.Tensor | None", bool]
+WAYS = ("fused", "trainable", "plain")
+
+
+def way_for(x: torch.Tensor, fuse: bool = True) -> str:
+    """How a chain of products runs on `x`: `fused` (`linear`) where that applies, else `plain`."""
+    return "fused" if fuse and usable(x) else "plain"
+
+
+def linear_chain(x: torch.Tensor, layers: list[Layer], way: str, out: torch.Tensor | None = None) -> torch.Tensor:
+    """x through each layer's x W^T + b (and ReLU where asked): one `linear` call per layer (`fused`),
+    one `TrainableLinear` (`trainable`, with a gradient), or torch's own linear and ReLU (`plain`, the
+    numbers of nn.Linear and nn.ReLU). `out`: where the fused chain writes its last layer.
+    Shapes: x (m, in) -> (m, out of the last layer)."""
+    if way not in WAYS:
+        raise ValueError(f"linear_chain: way: expected one of {', '.join(WAYS)}, got {way!r}")
+    for k, (weight, bias, relu) in enumerate(layers):
+        if way == "fused":
+            x = linear(x, weight, bias, relu, out=out if k == len(layers) - 1 else None)
+        elif way == "trainable":
+            x = TrainableLinear.apply(x, weight, bias, relu)
+        else:
+            x = torch.nn.functional.linear(x, weight, bias)
+            x = torch.relu(x) if relu else x
+    return x
 
 
 EFFECT_BLOCK = 64  # receivers per parallel task

@@ -24,11 +24,12 @@ class Predictor(nn.Module):
         self.fuse = fuse
 
     def forward(self, h: torch.Tensor) -> torch.Tensor:
-        if not (self.fuse and fused.usable(h)):
-            return self.linear_2(torch.relu(self.linear_1(torch.relu(self.linear_0(h)))))
-        for layer, relu in ((self.linear_0, True), (self.linear_1, True), (self.linear_2, False)):
-            h = fused.linear(h, layer.weight, layer.bias, relu)
-        return h
+        layers = [(layer.weight, layer.bias, relu) for layer, relu in zip(self.linears, (True, True, False))]
+        return fused.linear_chain(h, layers, fused.way_for(h, self.fuse))
+
+    @property
+    def linears(self) -> tuple[nn.Linear, nn.Linear, nn.Linear]:
+        return self.linear_0, self.linear_1, self.linear_2
 
 
 class RigidHead(nn.Module):

@@ -13,6 +13,11 @@ from dpi.model import fused
 RELATION_CHUNK = 2048  # relations encoded at a time on the fused path
 
 
+def normed(norm: nn.LayerNorm | None, x: torch.Tensor) -> torch.Tensor:
+    """x through `norm`, or as it is without one."""
+    return x if norm is None else norm(x)
+
+
 class MLP(nn.Sequential):
     """Linear layers, each followed by a ReLU (fused into one oneDNN call per layer where that applies)."""
 
@@ -23,13 +28,13 @@ class MLP(nn.Sequential):
         super().__init__(*layers)
         self.fuse = fuse
 
+    @property
+    def layers(self) -> list[fused.Layer]:
+        """(weight, bias, ReLU after it) of each Linear."""
+        return [(layer.weight, layer.bias, True) for layer in self if isinstance(layer, nn.Linear)]
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if not (self.fuse and fused.usable(x)):
-            return super().forward(x)
-        for layer in self:
-            if isinstance(layer, nn.Linear):  # each is followed by a ReLU, applied in the same call
-                x = fused.linear(x, layer.weight, layer.bias, relu=True)
-        return x
+        return fused.linear_chain(x, self.layers, fused.way_for(x, self.fuse))
 
 
 @dataclass(frozen=True)
@@ -84,9 +89,20 @@ class PropagationStage(MessagePassing):
     """Multi-step propagation over one stage's relations (Li et al. 2019, Sec. 3).
 
     Per stage, encoders run once: c_i = f_P(x_i) for receivers and c_ij = f_R(r_ij) for relations.
-    Each of `steps` steps then computes effects e_ij = relu(W_R [c_ij, h_i, h_j]), sums them per
-    receiver and updates h_i = relu(W_P [c_i, sum_j e_ij] + h_i). Nodes outside `receivers` keep h.
-    (The effect size must equal `effect`: the weights are split into per-input blocks.)
+    Each of `steps` steps then computes effects e_ij = relu(W_R [c_ij, h_i, h_j]) (`message`), sums
+    them per receiver (`aggregate`, "add") and updates h_i = relu(W_P [c_i, sum_j e_ij] + h_i)
+    (`update`). Nodes outside `receivers` keep h.
+
+    W_R [c_ij, h_i, h_j] = W_c c_ij + W_i h_i + W_j h_j: the relation code's share (`relation_term`,
+    with the bias) is fixed over the steps, and the effects' shares are computed per node
+    (`receiver_term`, `sender_term`), then gathered per relation; W_P [c_i, .] likewise. (The effect
+    size must equal `effect`: the weights are split into per-input blocks.) On a CPU the message and
+    its sum run as one fused kernel (`message_and_aggregate`); `updated_receivers` chooses it or PyG's
+    `propagate` (which calls the fused one by itself only for a sparse adjacency).
+
+    `layer_norm` (not the paper's): LayerNorm on the particle code c_i, on the relation code c_ij and
+    on each updated h_i, as GNS normalises its encoders and node updates to keep long rollouts stable;
+    the per-relation effect stays relu(a + b + c), which the fused kernel computes.
 
     Shapes: h (n, effect), x (n, node_dim), edge_index (2, E) (row 0 sender j, row 1 receiver i),
     relation_features (E, relation_dim), receivers (n,) bool -> (n, effect).
@@ -100,6 +116,7 @@ class PropagationStage(MessagePassing):
         particle_hidden: int = 200,
         relation_hidden: int = 300,
         effect: int = 200,
+        layer_norm: bool = False,
     ):
         super().__init__(aggr="add")
         self.steps = steps
@@ -107,6 +124,8 @@ class PropagationStage(MessagePassing):
         self.relation_encoder = MLP([relation_dim, relation_hidden, relation_hidden, relation_hidden])
         self.relation_propagator = nn.Linear(relation_hidden + 2 * effect, effect)
         self.particle_propagator = nn.Linear(particle_hidden + effect, effect)
+        norms = (nn.LayerNorm(particle_hidden), nn.LayerNorm(relation_hidden), nn.LayerNorm(effect))
+        self.particle_norm, self.relation_norm, self.effect_norm = norms if layer_norm else (None, None, None)
 
     def forward(
         self,
@@ -117,9 +136,7 @@ class PropagationStage(MessagePassing):
         receivers: torch.Tensor,
     ) -> torch.Tensor:
         stage = StageRelations.of(edge_index, receivers)
-        particle_code = self.particle_encoder(x.index_select(0, stage.receivers))
-        # W_R [c_ij, h_i, h_j] = W_c c_ij + W_i h_i + W_j h_j: the relation code's share is fixed over the
-        # steps, and the effects' shares are computed per node, then gathered per relation.
+        particle_code = normed(self.particle_norm, self.particle_encoder(x.index_select(0, stage.receivers)))
         w_code, w_receiver, w_sender = self._split(self.relation_propagator, self.relation_encoder[-2].out_features)
         relation_term = self._relation_term(relation_features, stage, w_code)
         w_particle, w_effect = self._split(self.particle_propagator, particle_code.shape[1])
@@ -127,53 +144,83 @@ class PropagationStage(MessagePassing):
         h = h.clone()  # updated in place below: one copy per stage, not one per step
         for _ in range(self.steps):
             at_receivers = h.index_select(0, stage.receivers)
-            receiver_term, sender_term = at_receivers @ w_receiver.T, h.index_select(0, stage.senders) @ w_sender.T
-            aggregated = self._effect_sums(stage, relation_term, receiver_term, sender_term)
-            updated = torch.relu(torch.addmm(particle_term + at_receivers, aggregated.to(h.dtype), w_effect.T))
+            updated = self.updated_receivers(
+                stage,
+                relation_term=relation_term,
+                receiver_term=at_receivers @ w_receiver.T,
+                sender_term=h.index_select(0, stage.senders) @ w_sender.T,
+                particle_term=particle_term,
+                at_receivers=at_receivers,
+                w_effect=w_effect,
+            )
             h.index_copy_(0, stage.receivers, updated.to(h.dtype))
         return h
+
+    def updated_receivers(self, stage: StageRelations, **terms: torch.Tensor) -> torch.Tensor:
+        """One step's updated receivers: the fused message and sum where that applies, else PyG's
+        message, aggregate and update. Shapes: terms as `message` and `update` -> (R, effect)."""
+        relation_term, receiver_term, sender_term = (
+            terms.pop(k) for k in ("relation_term", "receiver_term", "sender_term")
+        )
+        if fused.effect_sums_usable(relation_term):
+            aggregated = self.message_and_aggregate(stage, relation_term, receiver_term, sender_term)
+            return self.update(aggregated, **terms)
+        return self.propagate(
+            torch.stack([stage.sender, stage.receiver]),
+            size=(len(stage.senders), len(stage.receivers)),
+            relation_term=relation_term[: len(stage.order)],
+            receiver_term=receiver_term,
+            sender_term=sender_term,
+            **terms,
+        )
+
+    def message(
+        self, relation_term: torch.Tensor, receiver_term_i: torch.Tensor, sender_term_j: torch.Tensor
+    ) -> torch.Tensor:
+        """e_ij = relu(W_c c_ij + b + W_i h_i + W_j h_j). Shapes: (E, effect) each -> (E, effect)."""
+        return torch.relu(relation_term + receiver_term_i + sender_term_j)
+
+    def message_and_aggregate(
+        self, stage: StageRelations, relation_term: torch.Tensor, receiver_term: torch.Tensor, sender_term: torch.Tensor
+    ) -> torch.Tensor:
+        """sum_j e_ij per receiver in one pass (fused.effect_sums), relations sorted by receiver.
+        Shapes: (E or more, effect), (R, effect), (S, effect) -> (R, effect)."""
+        return fused.effect_sums(relation_term, receiver_term, sender_term, stage.start, stage.sender)
+
+    def update(
+        self, aggregated: torch.Tensor, particle_term: torch.Tensor, at_receivers: torch.Tensor, w_effect: torch.Tensor
+    ) -> torch.Tensor:
+        """h_i = relu(W_p c_i + b + W_e sum_j e_ij + h_i) (then LayerNorm). Shapes: (R, effect) -> (R, effect)."""
+        updated = torch.relu(torch.addmm(particle_term + at_receivers, aggregated.to(at_receivers.dtype), w_effect.T))
+        return normed(self.effect_norm, updated)
 
     def _relation_term(self, relation_features: torch.Tensor, stage: StageRelations, w_code: torch.Tensor):
         """W_c c_ij + b with c_ij = f_R(r_ij), over the stage's relations in its order.
         Shapes: (E_all, relation_dim) -> (E, effect), or more rows with a gradient on a CPU."""
         bias = self.relation_propagator.bias
-        if fused.usable(relation_features):
+        code = [(w_code, bias, False)]
+
+        def encoded(rows: torch.Tensor, way: str, out: torch.Tensor | None = None) -> torch.Tensor:
+            encoder = self.relation_encoder.layers
+            if self.relation_norm is None:
+                return fused.linear_chain(rows, encoder + code, way, out=out)
+            return fused.linear_chain(self.relation_norm(fused.linear_chain(rows, encoder, way)), code, way, out=out)
+
+        if self.relation_encoder.fuse and fused.usable(relation_features):
             rows = stage.ordered(relation_features)
             # in chunks, whose activations stay in cache (1.25x on 300-wide paper-size encoders), each
             # written into its rows of the result; float32 for the effect sums (bf16 under autocast)
             term = rows.new_empty(len(rows), len(bias), dtype=torch.float32)
             for part, out in zip(rows.split(RELATION_CHUNK), term.split(RELATION_CHUNK)):
-                fused.linear(self.relation_encoder(part), w_code, bias, relu=False, out=out)
+                encoded(part, "fused", out=out)
             return term
         if len(stage.order) and fused.trainable_usable(relation_features):
-            return self._trainable_relation_term(relation_features, stage.order, w_code)
-        return torch.addmm(bias, self.relation_encoder(stage.ordered(relation_features)), w_code.T)
-
-    def _trainable_relation_term(self, relation_features: torch.Tensor, order: torch.Tensor, w_code: torch.Tensor):
-        """The same through fused.TrainableLinear, on rows padded to a multiple of fused.ROW_BLOCK, so
-        that oneDNN meets few shapes. The extra rows copy relation 0; the effect sums read the first E
-        rows only, so they get no gradient. Shapes: as _relation_term -> (E rounded up, effect)."""
-        padded = torch.cat([order, order.new_zeros(-len(order) % fused.ROW_BLOCK)])
-        rows = relation_features.index_select(0, padded)
-        for layer in self.relation_encoder:
-            if isinstance(layer, nn.Linear):  # each is followed by a ReLU, applied in the same call
-                rows = fused.TrainableLinear.apply(rows, layer.weight, layer.bias, True)
-        return fused.TrainableLinear.apply(rows, w_code, self.relation_propagator.bias, False)
-
-    def _effect_sums(
-        self, stage: StageRelations, relation_term: torch.Tensor, receiver_term: torch.Tensor, sender_term: torch.Tensor
-    ) -> torch.Tensor:
-        """sum_j e_ij per receiver. Shapes: (E or more, effect), (R, effect), (S, effect) -> (R, effect)."""
-        if fused.effect_sums_usable(relation_term):
-            return fused.effect_sums(relation_term, receiver_term, sender_term, stage.start, stage.sender)
-        edge_index = torch.stack([stage.sender, stage.receiver])
-        return self.propagate(
-            edge_index,
-            size=(len(stage.senders), len(stage.receivers)),
-            relation_term=relation_term[: len(stage.order)],
-            receiver_term=receiver_term,
-            sender_term=sender_term,
-        )
+            # rows padded to a multiple of fused.ROW_BLOCK, so that oneDNN meets few shapes; the extra
+            # rows copy relation 0, and the effect sums read the first E rows only (no gradient there)
+            order = stage.order
+            padded = torch.cat([order, order.new_zeros(-len(order) % fused.ROW_BLOCK)])
+            return encoded(relation_features.index_select(0, padded), "trainable")
+        return encoded(stage.ordered(relation_features), "plain")
 
     @staticmethod
     def _split(linear: nn.Linear, first: int) -> tuple[torch.Tensor, ...]:
@@ -182,11 +229,6 @@ class PropagationStage(MessagePassing):
         effect = linear.out_features
         blocks = (weight[:, :first],) + tuple(weight[:, i : i + effect] for i in range(first, weight.shape[1], effect))
         return tuple(block.contiguous() for block in blocks)  # products with column slices would copy each step
-
-    def message(
-        self, relation_term: torch.Tensor, receiver_term_i: torch.Tensor, sender_term_j: torch.Tensor
-    ) -> torch.Tensor:
-        return torch.relu(relation_term + receiver_term_i + sender_term_j)
 
 
 class ReferencePropagationStage(PropagationStage):
@@ -211,8 +253,8 @@ class ReferencePropagationStage(PropagationStage):
         relation_features: torch.Tensor,
         receivers: torch.Tensor,
     ) -> torch.Tensor:
-        particle_code = self.particle_encoder(x[receivers])
-        relation_code = self.relation_encoder(relation_features)
+        particle_code = normed(self.particle_norm, self.particle_encoder(x[receivers]))
+        relation_code = normed(self.relation_norm, self.relation_encoder(relation_features))
         sender, receiver = edge_index
         for _ in range(self.steps):
             effects = torch.relu(self.relation_propagator(torch.cat([relation_code, h[receiver], h[sender]], 1)))
@@ -220,5 +262,6 @@ class ReferencePropagationStage(PropagationStage):
             updated = torch.relu(
                 self.particle_propagator(torch.cat([particle_code, aggregated[receivers]], 1)) + h[receivers]
             )
+            updated = normed(self.effect_norm, updated)
             h = h.index_put((receivers,), updated.to(h.dtype))
         return h

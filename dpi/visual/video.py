@@ -21,11 +21,10 @@ import torch  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Line3DCollection  # noqa: E402
 
 from dpi.errors import UserError  # noqa: E402
-from dpi.graph.builder import GraphBuilder  # noqa: E402
 from dpi.graph.shapes import quat_to_matrix  # noqa: E402
 from dpi.io.rollouts import Rollout  # noqa: E402
 from dpi.materials import Material  # noqa: E402
-from dpi.rollout import rollout_model  # noqa: E402
+from dpi.simulator import LearnedSimulator  # noqa: E402
 
 MATERIAL_COLOURS = {Material.FLUID: "#3b7dd8", Material.RIGID: "#e4572e", Material.PLASTIC: "#c9a227"}
 FORMATS = (".gif", ".mp4")
@@ -74,8 +73,7 @@ class RolloutView:
 
 def predicted_view(model: torch.nn.Module, rollout: Rollout, title: str) -> RolloutView:
     """The model's open-loop rollout of `rollout` beside the truth."""
-    builder = GraphBuilder(model.scene, **model.graph_settings)
-    return RolloutView(title, rollout, rollout_model(model, builder, rollout, model.scene.dt).positions)
+    return RolloutView(title, rollout, LearnedSimulator(model).rollout([rollout])[0].positions)
 
 
 class RolloutCanvas:

@@ -28,6 +28,9 @@ def soft_clusters(x: np.ndarray, dims, spacing: float, every: int, radius: float
 
 
 PLASTIC_PARAMS = ("cluster_stiffness", "cluster_plastic_threshold", "cluster_plastic_creep")
+# FleX's range of the plastic threshold (the release's scene_params). The env fixes it, since every grip
+# strains the clusters far past it (docs/simulator.md); benchmarks/identifiability.py still sweeps it.
+FLEX_THRESHOLD_RANGE = {"cluster_plastic_threshold": (1.0e-5, 5.0e-4)}
 
 
 def add_plastic_clusters(

@@ -1,0 +1,126 @@
+"""The benchmarks' library (dpi.bench): each measure on tiny models and data returns numbers that agree
+with what they count, and its tables say what the numbers say."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from dpi.bench import batched, control_report, flex_compare, hard_cases, scaling, seeds, steps, training
+from dpi.bench.markdown import table
+from dpi.experiments.tables import DIVERGED
+from dpi.io.rollouts import RolloutFile
+from dpi.model.flops import MatrixProduct
+from dpi.simulator import LearnedSimulator
+from tests.helpers import TINY, Diverging, env_of, tiny_model
+
+
+def valid_rollouts(data, env):
+    with RolloutFile(data / env / "valid.h5") as f:
+        return [f.rollout(i) for i in range(len(f))]
+
+
+def test_a_markdown_table_aligns_numbers_right():
+    assert table(["a", "b"], [[1, "x"]]) == ["| a | b |", "| --- | ---: |", "| 1 | x |"]
+
+
+def test_the_floor_counts_each_product_as_often_as_it_occurs():
+    one = steps.floor_ms([MatrixProduct(64, 16, 16)], torch.device("cpu"))
+    assert one > 0
+    three = steps.floor_ms([MatrixProduct(64, 16, 16, count=3)], torch.device("cpu"))
+    assert 1.5 * one < three < 6 * one  # the same shape, timed again: about three times one
+
+
+def test_step_timing_measures_the_fast_reference_and_bf16_models_on_the_same_graphs(simulated_data):
+    r = steps.measure("fluidfall", str(simulated_data), "recipe", TINY, 2, "grid", "cpu")
+    assert r["particles"] > 0 and r["relations"] > r["particles"]  # self-relations and neighbours
+    assert min(r["graph_ms"], r["model_ms"], r["reference_ms"], r["bf16_ms"], r["floor_ms"]) > 0
+    assert r["reference_gflop"] >= r["gflop"] > 0  # the direct computation does every product per relation
+    assert len(steps.step_table([r])) == 3 and steps.row(r)[0] == "fluidfall"
+
+
+def test_batched_rollouts_time_every_batch_size_on_the_same_steps(simulated_data):
+    simulator = LearnedSimulator(tiny_model("fluidfall", simulated_data).eval())
+    rollouts = [r.first_frames(8) for r in valid_rollouts(simulated_data, "fluidfall")]
+    rows = batched.measure(simulator, rollouts, [1, 2], repeats=1)
+    assert [r["batch"] for r in rows] == [1, 2] and rows[0]["speedup"] == 1.0
+    assert all(r["steps"] == sum(x.num_frames - 1 - simulator.scene.history for x in rollouts) for r in rows)
+    assert all(r["floor_ms"] > 0 and r["at_most"] > 0 and r["graph"] > 0 and r["model"] > 0 for r in rows)
+    assert batched.row(rows[1], threads=1)[2] == "2"
+
+
+def long_scenes(data, env):
+    rollouts = valid_rollouts(data, env)
+    return {"env": env_of(env), "long": rollouts, "2x": rollouts[:1], "4x": rollouts[1:]}
+
+
+def test_hard_cases_count_a_diverging_model_as_diverged_everywhere(simulated_data, tmp_path):
+    model = tiny_model("fluidfall", simulated_data).eval()
+    scenes = long_scenes(simulated_data, "fluidfall")
+    kept = hard_cases.measure(tmp_path / "best.ckpt", model, scenes, factor=10)
+    assert kept["diverged"] == 0 and np.isfinite(kept["mse_long"]) and kept["rollouts"] == len(scenes["long"])
+    assert kept["mse_at_1x"] >= 0 and kept["particles_2x"] == scenes["2x"][0].num_particles
+    lost = hard_cases.measure(tmp_path / "best.ckpt", Diverging(model), scenes, factor=10)
+    assert lost["diverged"] == 1.0 and lost["mse_long"] == float("inf")
+    text = hard_cases.table([kept, lost], factor=10)
+    assert "0% of 2" in text and "100% of 2" in text and f"{DIVERGED:g}" in text
+
+
+def test_the_seed_spread_gives_the_largest_error_over_the_smallest():
+    runs = [
+        {"env": "boxbath", "recipe": "as typed", "seed": s, "valid": v, "flex": f}
+        for s, v, f in ((0, 0.01, 0.02), (1, 0.04, None))
+    ]
+    lines = seeds.spread_table(runs).splitlines()
+    assert lines[2].split(" | ")[3:5] == ["0.01 / 0.04", "4.0x"]
+    assert "diverged" in lines[2] and lines[2].endswith("|  |")  # no ratio where a seed diverged
+
+
+def test_scaling_times_a_block_of_fluid_and_its_memory():
+    simulator, radius = scaling.setup(threads=1, precision="float32", device="cpu")
+    r = scaling.measure(simulator, radius, 300, repeats=1)
+    assert r["particles"] == 300 and 300 < r["relations"] < 300 * 100
+    assert r["graph_ms"] > 0 and r["model_ms"] > 0 and r["gflop"] > 0 and r["peak_gb"] > 0
+
+
+def test_training_throughput_splits_a_step_into_its_phases(simulated_data):
+    r = training.measure("ricegrip", str(simulated_data), batch=2, workers=0, steps=2)
+    assert r["steps_per_s"] > 0 and r["samples_per_s"] == pytest.approx(2 * r["steps_per_s"])
+    assert sum(r[p] for p in training.PHASES) == pytest.approx(100)
+
+
+def test_the_flex_comparison_marks_figures_off_by_more_than_a_quarter(simulated_data):
+    rollouts = valid_rollouts(simulated_data, "ricegrip")
+    ours = flex_compare.mean_figures(rollouts, 1 / 60)
+    assert ours["spacing_first"] > 0 and "finger_contacts" in ours and "shape_speed_mean" in ours
+    same, within = flex_compare.env_table("ricegrip", "replay", ours, ours)
+    assert within == len(ours) and "**off**" not in same
+    moved = {**ours, "spacing_last": 2 * ours["spacing_last"]}
+    off, within = flex_compare.env_table("ricegrip", "replay", moved, ours)
+    assert within == len(ours) - 1 and "| spacing_last |" in off and "2.00 **off**" in off
+
+
+def test_the_control_report_pools_episodes_and_scores_the_estimates():
+    episode = {"truth": {"stiffness": 0.2}, "methods": {}}
+    episodes = []
+    for chamfer, estimate in ((0.1, 0.3), (0.3, 0.5)):
+        run = {"chamfer": chamfer, "plan_seconds_per_step": 1.0, "model_steps": 10, "sim_steps": 5}
+        episodes.append({**episode, "methods": {"rs_to_id": {**run, "estimate": {"stiffness": estimate}}}})
+    lines = control_report.method_table(episodes)
+    assert lines[2].startswith("| rs_to_id | 0.2000 | 0.1000 |")
+    errors = control_report.identification_table(episodes, {"stiffness": (0.0, 1.0)})
+    assert errors[2] == "| stiffness | 0.200 | 0.300 | 2 |"  # |0.3-0.2|, |0.5-0.2| against the middle's 0.3
+
+
+def test_fresh_rollouts_for_batching_come_from_the_envs_sampler():
+    rollouts = batched.fresh_rollouts("fluidfall", 2, 5)
+    assert [r.num_frames for r in rollouts] == [5, 5]
+    assert not np.array_equal(rollouts[0].positions[0], rollouts[1].positions[0])  # seeds 2000 and 2001
+
+
+def test_hard_cases_grow_the_scenes_they_are_asked_to():
+    env = OmegaConf.create(env_of("fluidfall"))
+    bigger = hard_cases.with_overrides(env, hard_cases.LARGER["fluidfall"][0])
+    assert bigger.randomization.small_drop.cube == 5 and env.randomization.small_drop.cube != 5
