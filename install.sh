@@ -12,4 +12,7 @@ pip install "torch==2.13.0" "$@"
 # torch-cluster compiles against the torch that is installed now, hence no build isolation.
 pip install --no-build-isolation "torch-cluster==1.6.3" "$@"
 pip install --no-build-isolation -e ".[dev]" "$@"
+# hparams_search=<env>: hydra-optuna-sweeper 1.3 pins optuna<3, yet runs on the Optuna 4/5 installed
+# above (tests/test_search.py), hence without its dependencies.
+pip install --no-deps "hydra-optuna-sweeper==1.3.0" "$@"
 python -c "import torch, torch_cluster, torch_geometric, lightning, hydra, h5py, numba; print('installed: torch', torch.__version__, '| torch-cluster', torch_cluster.__version__)"

@@ -48,15 +48,18 @@ def ensure_data(cfg: DictConfig) -> None:
     if any(folder.glob("train*.h5")) or any(folder.glob("valid*.h5")):
         return
     if _in_sweep():  # parallel jobs must not write the files the others read
+        valid = cfg.get("bootstrap_valid_rollouts")
         raise UserError(
             f"paths.data_dir: no rollout files in {folder}; a sweep reads data made beforehand: "
             f"python -m dpi.generate env={cfg.env.name} generate.n_rollouts={cfg.bootstrap_rollouts} "
-            f"paths.data_dir={cfg.paths.data_dir}"
+            + ("" if valid is None else f"generate.valid_rollouts={valid} ")
+            + f"paths.data_dir={cfg.paths.data_dir}"
         )
     if cfg.bootstrap == "simulate":
         print(f"no rollout files in {folder}: simulating {cfg.bootstrap_rollouts} rollouts", flush=True)
         settings = OmegaConf.load(GENERATE_CONFIG).generate  # the generator's own defaults
         settings.n_rollouts = int(cfg.bootstrap_rollouts)
+        settings.valid_rollouts = cfg.get("bootstrap_valid_rollouts")
         generate(
             OmegaConf.create(
                 {
@@ -95,6 +98,30 @@ def ensure_data(cfg: DictConfig) -> None:
     )
 
 
+def check_valid_rollouts(cfg: DictConfig, env: str) -> None:
+    """A search's objective is the valid rollout error: over too few rollouts it picks by luck."""
+    least = int(cfg.get("search_valid_rollouts") or 0)
+    folder = Path(str(cfg.paths.data_dir)) / env
+    count = len(RolloutSet(split_paths(cfg.paths.data_dir, env, "valid")))
+    if count < least:
+        raise UserError(
+            f"search_valid_rollouts: the search's objective needs at least {least} valid rollouts; {folder} has "
+            f"{count}: python -m dpi.generate env={env} generate.n_rollouts=<train + {least}> "
+            f"generate.valid_rollouts={least}"
+        )
+
+
+def objective(cfg: DictConfig, result: dict) -> float | None:
+    """The value of `optimized_metric` that a sweeper minimises (None where no metric is asked for)."""
+    metric = cfg.get("optimized_metric")
+    if metric is None or "skipped" in result:
+        return None
+    if metric not in result:
+        raise UserError(f"optimized_metric: {metric!r} is not a metric of the run; it has {', '.join(sorted(result))}")
+    value = result[metric]
+    return float("nan") if value is None else float(value)
+
+
 def _in_sweep() -> bool:
     """Whether this process runs one job of a Hydra multirun."""
     return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
@@ -106,6 +133,7 @@ def train(cfg: DictConfig) -> dict | None:
     pl.seed_everything(int(cfg.seed), workers=True)
     setup_process(int(cfg.threads))
     ensure_data(cfg)
+    check_valid_rollouts(cfg, scene.name)
     stats = load_or_compute_stats(RolloutSet(split_paths(cfg.paths.data_dir, scene.name, "train")))
     task = instantiate(cfg.task)(env=env, model=model, stats=stats, scene=scene)
     datamodule = instantiate(cfg.datamodule, _partial_=True)(scene=scene, graph_settings=task.model.graph_settings)
@@ -196,7 +224,7 @@ def _close_loggers(loggers: list) -> None:
 
 @hydra.main(config_path="pkg://dpi.conf", config_name="train", version_base="1.3")
 @exit_on_user_error
-def main(cfg: DictConfig) -> None:
+def main(cfg: DictConfig) -> float | None:
     output_dir(cfg)
     try:
         result = train(cfg)
@@ -206,8 +234,10 @@ def main(cfg: DictConfig) -> None:
         # a sweep's grid may hold a model that does not fit a scene: recorded, the other jobs go on
         print(f"skipped: {error}", flush=True)
         result = {"env": cfg.env.name, "model": cfg.model.name, "skipped": str(error)}
-    if result is not None:
-        finish(cfg, result)
+    if result is None:
+        return None
+    finish(cfg, result)
+    return objective(cfg, result)
 
 
 if __name__ == "__main__":

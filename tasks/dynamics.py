@@ -13,6 +13,7 @@ from datamodules.pushforward import Pushforward, pushed_forward
 from dpi.errors import ConfigError
 from dpi.evaluation import evaluate_split
 from dpi.graph.data import NodeType, ParticleGraph, RelationType
+from dpi.model.baselines import ConstantVelocity
 from dpi.model.build import build_model
 from dpi.scene import Scene
 from dpi.simulator import LearnedSimulator
@@ -106,6 +107,7 @@ class DynamicsTask(pl.LightningModule):
         self._plateau_state: dict | None = None  # a resumed run's, until configure_optimizers
         self._valid_losses: list[tuple[float, int]] = []
         self.loader_pushforward: Pushforward | None = None
+        self._floor_mse: float | None = None  # constant velocity's valid rollout MSE (_constant_velocity_mse)
 
     @property
     def simulator(self) -> LearnedSimulator:
@@ -205,8 +207,19 @@ class DynamicsTask(pl.LightningModule):
         valid = datamodule.rollouts["valid"]  # the rollouts advanced together: one model call per step
         result = evaluate_split(self.simulator, valid, max_rollouts=count, progress=False, batch=count)
         self.log("valid/rollout_mse", result["rollout_mse"], prog_bar=True)
+        self.log("valid/cv_rollout_mse", self._constant_velocity_mse(valid, count))
         self.log("valid/graph_ms_per_step", result["graph_ms_per_step"])
         self.log("valid/model_ms_per_step", result["model_ms_per_step"])
+
+    def _constant_velocity_mse(self, valid, count: int) -> float:
+        """Constant velocity's rollout MSE on the same valid rollouts, logged beside the model's: a
+        validation above it predicts worse than keeping every velocity. Computed once a run."""
+        if self._floor_mse is None:
+            floor = LearnedSimulator(ConstantVelocity(self.scene, self.hparams.stats), self.builder)
+            self._floor_mse = evaluate_split(floor, valid, max_rollouts=count, progress=False, batch=count)[
+                "rollout_mse"
+            ]
+        return self._floor_mse
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         # Lightning keeps the optimiser, schedule and loops; torch's random state (input noise, pushforward

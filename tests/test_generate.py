@@ -135,3 +135,44 @@ def test_bad_settings_fail_with_one_line(tmp_path):
         result.stderr.strip().splitlines()[-1]
         == "error: generate.n_rollouts: expected >= 2 (a train and a valid rollout), got 1"
     )
+
+
+def test_a_count_of_valid_rollouts_adds_to_the_same_split(tmp_path):
+    # rollout k of a split comes from (seed, split, k): more valid rollouts leave the train split as it was
+    generate(config(tmp_path, "generate.n_rollouts=4", "generate.valid_fraction=0.25"))
+    generate(
+        config(
+            tmp_path / "more",
+            "generate.n_rollouts=6",
+            "generate.valid_rollouts=3",
+            f"paths.data_dir={tmp_path / 'more' / 'data'}",
+        )
+    )
+    sets = {
+        (where, split): RolloutSet(split_paths(where, "fluidfall", split))
+        for where in (tmp_path / "data", tmp_path / "more" / "data")
+        for split in ("train", "valid")
+    }
+    few, more = tmp_path / "data", tmp_path / "more" / "data"
+    assert [len(sets[(few, s)]) for s in ("train", "valid")] == [3, 1]
+    assert [len(sets[(more, s)]) for s in ("train", "valid")] == [3, 3]
+    for split, count in (("train", 3), ("valid", 1)):
+        for i in range(count):
+            np.testing.assert_array_equal(
+                sets[(few, split)].rollout(i).positions, sets[(more, split)].rollout(i).positions
+            )
+
+
+def test_a_count_of_valid_rollouts_must_leave_a_train_rollout(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "dpi.generate", "generate.n_rollouts=3", "generate.valid_rollouts=3"]
+        + [f"paths.root_dir={tmp_path}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == 2
+    assert (
+        result.stderr.strip().splitlines()[-1]
+        == "error: generate.valid_rollouts: expected 1 .. n_rollouts - 1 (2), got 3"
+    )

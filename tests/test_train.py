@@ -219,3 +219,12 @@ def test_the_plateau_schedule_steps_once_an_epoch_when_validations_come_mid_epoc
     run_train(tmp_path, simulated_data, "dpi", "fluidfall", *epochs, "trainer.val_check_interval=0.5")
     checkpoint = torch.load(tmp_path / "run" / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
     assert checkpoint["plateau_state"]["last_epoch"] == 3  # two validations an epoch, the second steps it
+
+
+def test_each_validation_logs_constant_velocitys_error_on_the_same_rollouts(simulated_data, tmp_path):
+    run_train(tmp_path, simulated_data, "dpi", "boxbath", "task.rollouts_per_validation=2", "trainer.max_epochs=2")
+    rows = [line.split(",") for line in (tmp_path / "run" / "csv" / "metrics.csv").read_text().splitlines()]
+    column = rows[0].index("valid/cv_rollout_mse")
+    logged = {float(row[column]) for row in rows[1:] if row[column]}
+    floor = run_train(tmp_path / "cv", simulated_data, "constant_velocity", "boxbath", "eval_rollouts=2")
+    assert len(logged) == 1 and logged.pop() == pytest.approx(floor["rollout_mse"], rel=1e-6)

@@ -31,9 +31,11 @@ def rollout_seed(seed: int, split: str, index: int) -> np.random.SeedSequence:
     return np.random.SeedSequence([int(seed), SPLIT_CODES[split], int(index)])
 
 
-def split_sizes(total: int, valid_fraction: float) -> dict[str, int]:
-    valid = max(1, int(round(total * valid_fraction))) if total > 1 else 0
-    return {"train": total - valid, "valid": valid}
+def split_sizes(total: int, valid_fraction: float, valid_rollouts: int | None = None) -> dict[str, int]:
+    """Rollouts per split: `valid_rollouts` valid ones where given, else `valid_fraction` of `total`."""
+    if valid_rollouts is None:
+        valid_rollouts = max(1, int(round(total * valid_fraction))) if total > 1 else 0
+    return {"train": total - valid_rollouts, "valid": valid_rollouts}
 
 
 def shard_range(count: int, shard: int, num_shards: int) -> range:
@@ -51,6 +53,10 @@ def _simulate_part(job: tuple) -> tuple[str, int, int]:
     return split, index, rollout.num_frames
 
 
+def _count(value: Any) -> int | None:
+    return None if value is None else int(value)
+
+
 def _check(cfg: DictConfig) -> None:
     g = cfg.generate
     if cfg.env.name not in SCENES:
@@ -59,6 +65,11 @@ def _check(cfg: DictConfig) -> None:
         raise ConfigError(f"generate.n_rollouts: expected >= 2 (a train and a valid rollout), got {g.n_rollouts}")
     if not 0 < float(g.valid_fraction) < 1:
         raise ConfigError(f"generate.valid_fraction: expected between 0 and 1, got {g.valid_fraction}")
+    valid = g.get("valid_rollouts")
+    if valid is not None and not 1 <= int(valid) < int(g.n_rollouts):
+        raise ConfigError(
+            f"generate.valid_rollouts: expected 1 .. n_rollouts - 1 ({int(g.n_rollouts) - 1}), got {valid}"
+        )
     if not 0 <= int(g.shard) < int(g.num_shards):
         raise ConfigError(f"generate.shard: expected 0..{int(g.num_shards) - 1}, got {g.shard}")
     if int(g.workers) < 1 or float(g.particle_scale) <= 0:
@@ -76,7 +87,9 @@ def generate(cfg: DictConfig) -> dict[str, Any]:
     suffix = "" if int(g.num_shards) == 1 else f"-{int(g.shard)}-of-{int(g.num_shards)}"
     plan = {
         split: list(shard_range(count, int(g.shard), int(g.num_shards)))
-        for split, count in split_sizes(int(g.n_rollouts), float(g.valid_fraction)).items()
+        for split, count in split_sizes(
+            int(g.n_rollouts), float(g.valid_fraction), _count(g.get("valid_rollouts"))
+        ).items()
     }
     part_of = lambda split, index: parts / f"{split}{suffix}-{index:05d}.h5"
     jobs = [
