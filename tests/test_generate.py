@@ -123,16 +123,21 @@ def test_shards_together_are_the_whole_split(tmp_path):
         np.testing.assert_array_equal(sharded.rollout(i).positions, whole.rollout(i).positions)
 
 
-def test_bad_settings_fail_with_one_line(tmp_path):
+def error_line(tmp_path, *overrides) -> str:
+    """The last stderr line of a `dpi.generate` run that must fail with exit status 2."""
     result = subprocess.run(
-        [sys.executable, "-m", "dpi.generate", "env=boxbath", "generate.n_rollouts=1", f"paths.root_dir={tmp_path}"],
+        [sys.executable, "-m", "dpi.generate", *overrides, f"paths.root_dir={tmp_path}"],
         cwd=ROOT,
         capture_output=True,
         text=True,
     )
-    assert result.returncode == 2
+    assert result.returncode == 2, result.stderr[-2000:]
+    return result.stderr.strip().splitlines()[-1]
+
+
+def test_bad_settings_fail_with_one_line(tmp_path):
     assert (
-        result.stderr.strip().splitlines()[-1]
+        error_line(tmp_path, "env=boxbath", "generate.n_rollouts=1")
         == "error: generate.n_rollouts: expected >= 2 (a train and a valid rollout), got 1"
     )
 
@@ -164,15 +169,7 @@ def test_a_count_of_valid_rollouts_adds_to_the_same_split(tmp_path):
 
 
 def test_a_count_of_valid_rollouts_must_leave_a_train_rollout(tmp_path):
-    result = subprocess.run(
-        [sys.executable, "-m", "dpi.generate", "generate.n_rollouts=3", "generate.valid_rollouts=3"]
-        + [f"paths.root_dir={tmp_path}"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-    )
-    assert result.returncode == 2
     assert (
-        result.stderr.strip().splitlines()[-1]
+        error_line(tmp_path, "generate.n_rollouts=3", "generate.valid_rollouts=3")
         == "error: generate.valid_rollouts: expected 1 .. n_rollouts - 1 (2), got 3"
     )
