@@ -8,7 +8,7 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from dpi.bench import batched, control_report, flex_compare, hard_cases, scaling, seeds, steps, training
+from dpi.bench import batched, control_report, flex_compare, hard_cases, physical, scaling, seeds, steps, training
 from dpi.bench.markdown import table
 from dpi.experiments.tables import DIVERGED
 from dpi.io.rollouts import RolloutFile
@@ -64,6 +64,7 @@ def test_hard_cases_count_a_diverging_model_as_diverged_everywhere(simulated_dat
     assert kept["mse_at_1x"] >= 0 and kept["particles_2x"] == scenes["2x"][0].num_particles
     lost = hard_cases.measure(tmp_path / "best.ckpt", Diverging(model), scenes, factor=10)
     assert lost["diverged"] == 1.0 and lost["mse_long"] == float("inf")
+    assert lost["physical"] == 0.0 and lost["outside_m"] == float("inf")
     text = hard_cases.table([kept, lost], factor=10)
     assert "0% of 2" in text and "100% of 2" in text and f"{DIVERGED:g}" in text
 
@@ -124,3 +125,20 @@ def test_hard_cases_grow_the_scenes_they_are_asked_to():
     env = OmegaConf.create(env_of("fluidfall"))
     bigger = hard_cases.with_overrides(env, hard_cases.LARGER["fluidfall"][0])
     assert bigger.randomization.small_drop.cube == 5 and env.randomization.small_drop.cube != 5
+
+
+@pytest.mark.parametrize("env", ["boxbath", "fluidshake"])
+def test_a_rollout_is_physical_inside_its_bounds_with_the_truths_statistics(env, simulated_data):
+    truth = valid_rollouts(simulated_data, env)[0]
+    boundary = env_of(env)["boundary"]
+    assert physical.physical(truth.positions, truth, boundary)["physical"]
+    step = physical.spacing(truth.positions[0])
+    escaped = truth.positions.copy()
+    _, upper = physical.scene_bounds(truth, boundary)  # BoxBath's bath wall; FluidShake's moving box
+    escaped[5:, 0, 0] = upper[5:, 0] + 2 * step
+    out = physical.physical(escaped, truth, boundary)
+    assert not out["inside"] and out["outside_m"] == pytest.approx(2 * step, rel=1e-3)
+    clumped = truth.positions.copy()
+    clumped[-1] = clumped[-1].mean(0) + 0.5 * (clumped[-1] - clumped[-1].mean(0))  # half the spacing
+    out = physical.physical(clumped, truth, boundary)
+    assert out["inside"] and not out["statistics_close"] and out["last_spacing_ratio"] == pytest.approx(0.5, rel=1e-3)

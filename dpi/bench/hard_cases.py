@@ -6,8 +6,10 @@ For each env, fresh rollouts are simulated once with its sampler as `conf/env` h
 Each checkpoint (several per env, such as seeds, share the scenes) rolls them out open loop (shapes
 following the simulator): the rollout MSE over the training length and over the whole long rollout,
 the MSE at 1x, 2x, 5x and 10x the training length, the fraction of rollouts that diverged (a position
-not finite, or a last-step MSE above `DIVERGED`, 1 m^2: particles metres outside every scene), and the
-rollout MSE of the larger scenes beside the training size.
+not finite, or a last-step MSE above `DIVERGED`, 1 m^2: particles metres outside every scene), the
+fraction that stayed physical (`dpi/bench/physical.py`: within one particle spacing of the scene's
+bounds at every step, the last frame's spacing and neighbour counts within 25% of the truth's) with the
+farthest any particle got outside, and the rollout MSE of the larger scenes beside the training size.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import torch  # noqa: E402
 import yaml  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
+from dpi.bench.physical import physical  # noqa: E402
 from dpi.configs import env_config  # noqa: E402
 from dpi.experiments.tables import DIVERGED  # noqa: E402
 from dpi.metrics import step_mse  # noqa: E402
@@ -71,10 +74,16 @@ def simulate(env, rollouts: int):
     return [scene.simulate_rollout(env, np.random.default_rng(1000 + i), 1.0, "numba") for i in range(rollouts)]
 
 
-def per_step_errors(model, rollouts) -> np.ndarray:
-    """MSE per step of each rollout (R, T); +inf from where a rollout diverged."""
+def predictions(model, rollouts) -> list[np.ndarray]:
+    """Each rollout predicted open loop (T, N, 3); +inf from where it diverged."""
     simulator = LearnedSimulator(model)
-    return np.stack([step_mse(simulator.rollout([r])[0].positions, r.positions) for r in rollouts])
+    return [simulator.rollout([r])[0].positions for r in rollouts]
+
+
+def per_step_errors(model, rollouts, predicted: list[np.ndarray] | None = None) -> np.ndarray:
+    """MSE per step of each rollout (R, T); +inf from where a rollout diverged."""
+    predicted = predictions(model, rollouts) if predicted is None else predicted
+    return np.stack([step_mse(p, r.positions) for p, r in zip(predicted, rollouts)])
 
 
 def scenes_for(name: str, rollouts: int, factor: int) -> dict:
@@ -90,7 +99,9 @@ def scenes_for(name: str, rollouts: int, factor: int) -> dict:
 def measure(checkpoint: Path, model: torch.nn.Module, scenes: dict, factor: int) -> dict:
     env, long = scenes["env"], scenes["long"]
     frames = int(env["frames"])
-    errors = per_step_errors(model, long)
+    predicted = predictions(model, long)
+    errors = per_step_errors(model, long, predicted)
+    checks = [physical(p, r, env["boundary"]) for p, r in zip(predicted, long)]
     finite = np.isfinite(errors).all(1)
     lost = ~finite | (errors[:, -1] > DIVERGED)
     mean = errors.mean(0)  # +inf where any rollout diverged
@@ -106,6 +117,10 @@ def measure(checkpoint: Path, model: torch.nn.Module, scenes: dict, factor: int)
         "mse_long": float(errors[:, 1:].mean()),
         **{f"mse_at_{k}x": float(mean[min(k * frames, len(mean)) - 1]) for k in (1, 2, 5, factor)},
         "diverged": float(lost.mean()),
+        "physical": float(np.mean([c["physical"] for c in checks])),
+        "outside_m": max(c["outside_m"] for c in checks),
+        "last_spacing_ratio": [c["last_spacing_ratio"] for c in checks],
+        "last_neighbours_ratio": [c["last_neighbours_ratio"] for c in checks],
     }
     # The training size is the long rollouts' first `frames` frames: the samplers draw a scene's start
     # before its frames, so those are the frames a rollout of the training length would have.
@@ -140,16 +155,17 @@ def table(results: list[dict], factor: int) -> str:
     head = (
         f"| env (seed) | particles | rollout MSE, training length | rollout MSE, {factor}x "
         f"| MSE at 1x / 2x / 5x / {factor}x | diverged (not finite, or last MSE > {DIVERGED:g} m²) "
-        "| rollout MSE at 1x / 2x / 4x particles (particles) |"
+        "| physical (farthest outside, m) | rollout MSE at 1x / 2x / 4x particles (particles) |"
     )
-    lines = [head, "| --- | ---: | ---: | ---: | --- | ---: | --- |"]
+    lines = [head, "| --- | ---: | ---: | ---: | --- | ---: | ---: | --- |"]
     for r in results:
         at = " / ".join(f"{r[f'mse_at_{k}x']:.3g}" for k in (1, 2, 5, factor))
         sizes = " / ".join(f"{r[f'mse_{n}']:.3g}" for n in ("1x", "2x", "4x"))
         counts = " / ".join(str(r[f"particles_{n}"]) for n in ("1x", "2x", "4x"))
         lines.append(
             f"| {label(r)} | {r['particles']} | {r['mse_trained_length']:.3g} | {r['mse_long']:.3g} | {at} "
-            f"| {r['diverged']:.0%} of {r['rollouts']} | {sizes} ({counts}) |"
+            f"| {r['diverged']:.0%} of {r['rollouts']} | {r['physical']:.0%} ({r['outside_m']:.3g}) "
+            f"| {sizes} ({counts}) |"
         )
     return "\n".join(lines)
 

@@ -1,14 +1,22 @@
 """Checkpoints shipped with the package, addressed as `ckpt=pretrained:<name>` by evaluate, render and
-control (each `<name>.ckpt` beside this file)."""
+control (each `<name>.ckpt` beside this file), and the figures each was measured at (`checkpoints.json`)."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+from typing import Any
+
+import torch
 
 from dpi.errors import UserError
+from dpi.io.atomic import atomic_path, write_text_atomic
 
 FOLDER = Path(__file__).resolve().parent
 PREFIX = "pretrained:"
+RECORDS = "checkpoints.json"
+# What rebuilds and runs the model (weights, env, model settings, statistics): no optimiser or loop state.
+KEPT = ("state_dict", "hyper_parameters", "hparams_name", "pytorch-lightning_version", "epoch", "global_step")
 
 
 def names(folder: Path = FOLDER) -> list[str]:
@@ -27,3 +35,24 @@ def resolve(ckpt: str | Path, folder: Path = FOLDER) -> Path:
         shipped = ", ".join(f"{PREFIX}{n}" for n in names(folder)) or "none"
         raise UserError(f"ckpt={text}: no such shipped checkpoint; the package has: {shipped}")
     return path
+
+
+def records(folder: Path = FOLDER) -> dict[str, dict[str, Any]]:
+    """Per shipped name, the figures it was measured at (FleX and valid rollout MSE, steps, command, ...)."""
+    path = folder / RECORDS
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def ship(checkpoint: str | Path, name: str, folder: Path = FOLDER) -> Path:
+    """Write a run's checkpoint as the shipped `<name>.ckpt`, only what loading it needs (`KEPT`)."""
+    full = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    path = folder / f"{name}.ckpt"
+    with atomic_path(path) as tmp:
+        torch.save({key: full[key] for key in KEPT if key in full}, tmp)
+    return path
+
+
+def set_record(name: str, record: dict[str, Any], folder: Path = FOLDER) -> None:
+    """Keep `record` as the figures of the shipped `name` in `checkpoints.json`."""
+    table = {**records(folder), name: record}
+    write_text_atomic(folder / RECORDS, json.dumps(table, indent=1, sort_keys=True) + "\n")
