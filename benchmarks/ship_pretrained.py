@@ -17,6 +17,7 @@ from dpi import pretrained
 from dpi.bench.pretrained import flex_mse, median_run, record, table
 from dpi.entry import setup_process
 from dpi.provenance import provenance, replace_section, shown_command
+from tasks.checkpoints import ship_checkpoint
 
 
 def main() -> None:
@@ -29,7 +30,7 @@ def main() -> None:
     args = parser.parse_args()
     setup_process(args.threads)
     chosen = median_run(args.runs)
-    shipped = pretrained.ship(chosen / "checkpoints" / "best.ckpt", args.name)
+    shipped = ship_checkpoint(chosen / "checkpoints" / "best.ckpt", pretrained.FOLDER / f"{args.name}.ckpt")
     flex = flex_mse(shipped, args.reference, args.threads)  # as shipped: what the tests reproduce
     pretrained.set_record(args.name, record(chosen, args.runs, flex, args.threads))
     text = table(pretrained.records())

@@ -27,9 +27,11 @@ class ResumeStudy(Callback):
         if sweeper.get("storage") is None:
             return
         make_parent_folder(str(sweeper.storage))
-        lacking = trials_to_run(str(sweeper.storage), sweeper.study_name, int(sweeper.n_trials))
+        lacking, earlier = trials_to_run(str(sweeper.storage), sweeper.study_name, int(sweeper.n_trials))
         with read_write(sweeper):
             sweeper.n_trials = lacking
+            if sweeper.sampler.get("seed") is not None:  # else its random start-up trials repeat the earlier ones
+                sweeper.sampler.seed = int(sweeper.sampler.seed) + earlier
 
 
 def make_parent_folder(storage: str) -> None:
@@ -38,18 +40,20 @@ def make_parent_folder(storage: str) -> None:
         Path(storage[len(SQLITE) :]).parent.mkdir(parents=True, exist_ok=True)
 
 
-def trials_to_run(storage: str, study_name: str | None, n_trials: int) -> int:
-    """How many trials the study at `storage` lacks of `n_trials` completed ones.
+def trials_to_run(storage: str, study_name: str | None, n_trials: int) -> tuple[int, int]:
+    """How many trials the study at `storage` lacks of `n_trials` completed ones, and how many trials
+    it holds already.
 
     Trials left running by a stopped search are marked failed and their parameters enqueued, so that
-    the sweeper's next `study.ask()` runs them again.
+    the sweeper's next `study.ask()` runs them again: one study takes one search at a time.
     """
     try:
         study = optuna.load_study(study_name=study_name, storage=storage)
-    except KeyError:  # no such study yet: a new search
-        return n_trials
+    except (KeyError, ValueError):  # no such study yet: a new search
+        return n_trials, 0
+    held = len(study.trials)
     for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         study.tell(trial.number, state=TrialState.FAIL)
         study.enqueue_trial(trial.params)
     completed = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-    return max(0, n_trials - len(completed))
+    return max(0, n_trials - len(completed)), held

@@ -98,16 +98,19 @@ def ensure_data(cfg: DictConfig) -> None:
     )
 
 
-def check_valid_rollouts(cfg: DictConfig, env: str) -> None:
+def check_valid_rollouts(cfg: DictConfig, env_name: str) -> None:
     """A search's objective is the valid rollout error: over too few rollouts it picks by luck."""
     least = int(cfg.get("search_valid_rollouts") or 0)
-    folder = Path(str(cfg.paths.data_dir)) / env
-    count = len(RolloutSet(split_paths(cfg.paths.data_dir, env, "valid")))
+    if least == 0:
+        return
+    folder = Path(str(cfg.paths.data_dir)) / env_name
+    count = len(RolloutSet(split_paths(cfg.paths.data_dir, env_name, "valid")))
     if count < least:
+        total = max(int(cfg.bootstrap_rollouts), least + 1)
         raise UserError(
             f"search_valid_rollouts: the search's objective needs at least {least} valid rollouts; {folder} has "
-            f"{count}: python -m dpi.generate env={env} generate.n_rollouts=<train + {least}> "
-            f"generate.valid_rollouts={least}"
+            f"{count}: python -m dpi.generate env={env_name} generate.n_rollouts={total} "
+            f"generate.valid_rollouts={least} paths.data_dir={cfg.paths.data_dir}"
         )
 
 

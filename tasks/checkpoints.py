@@ -10,8 +10,12 @@ import torch
 
 from dpi import pretrained
 from dpi.errors import UserError
+from dpi.io.atomic import atomic_path
 from dpi.model.original import load_original_checkpoint
 from tasks.dynamics import DynamicsTask
+
+# What rebuilds and runs the model (weights, env, model settings, statistics): no optimiser or loop state.
+KEPT = ("state_dict", "hyper_parameters", "hparams_name", "pytorch-lightning_version", "epoch", "global_step")
 
 
 def load_task(path: str | Path, device: str = "cpu") -> DynamicsTask:
@@ -25,6 +29,14 @@ def load_task(path: str | Path, device: str = "cpu") -> DynamicsTask:
     except Exception as error:  # Lightning raises several kinds for a foreign file
         raise UserError(f"ckpt={path}: not a project checkpoint: {error}") from None
     return task.eval()
+
+
+def ship_checkpoint(checkpoint: str | Path, path: Path) -> Path:
+    """Write `checkpoint` to `path` with only what loading it needs (`KEPT`): a checkpoint to ship."""
+    full = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    with atomic_path(path) as tmp:
+        torch.save({key: full[key] for key in KEPT if key in full}, tmp)
+    return path
 
 
 def load_original(

@@ -107,7 +107,9 @@ class DynamicsTask(pl.LightningModule):
         self._plateau_state: dict | None = None  # a resumed run's, until configure_optimizers
         self._valid_losses: list[tuple[float, int]] = []
         self.loader_pushforward: Pushforward | None = None
-        self._floor_mse: float | None = None  # constant velocity's valid rollout MSE (_constant_velocity_mse)
+        self._constant_velocity_value: float | None = (
+            None  # its valid rollout MSE, once computed (_constant_velocity_mse)
+        )
 
     @property
     def simulator(self) -> LearnedSimulator:
@@ -214,12 +216,12 @@ class DynamicsTask(pl.LightningModule):
     def _constant_velocity_mse(self, valid, count: int) -> float:
         """Constant velocity's rollout MSE on the same valid rollouts, logged beside the model's: a
         validation above it predicts worse than keeping every velocity. Computed once a run."""
-        if self._floor_mse is None:
+        if self._constant_velocity_value is None:
             floor = LearnedSimulator(ConstantVelocity(self.scene, self.hparams.stats), self.builder)
-            self._floor_mse = evaluate_split(floor, valid, max_rollouts=count, progress=False, batch=count)[
-                "rollout_mse"
-            ]
-        return self._floor_mse
+            self._constant_velocity_value = evaluate_split(
+                floor, valid, max_rollouts=count, progress=False, batch=count
+            )["rollout_mse"]
+        return self._constant_velocity_value
 
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         # Lightning keeps the optimiser, schedule and loops; torch's random state (input noise, pushforward

@@ -131,14 +131,15 @@ def test_hard_cases_grow_the_scenes_they_are_asked_to():
 def test_a_rollout_is_physical_inside_its_bounds_with_the_truths_statistics(env, simulated_data):
     truth = valid_rollouts(simulated_data, env)[0]
     boundary = env_of(env)["boundary"]
-    assert physical.physical(truth.positions, truth, boundary)["physical"]
+    container = bool(env_of(env).get("container", False))
+    assert physical.check_rollout(truth.positions, truth, boundary, container)["physical"]
     step = physical.spacing(truth.positions[0])
     escaped = truth.positions.copy()
-    _, upper = physical.scene_bounds(truth, boundary)  # BoxBath's bath wall; FluidShake's moving box
+    _, upper = physical.scene_bounds(truth, boundary, container)  # BoxBath's bath wall; FluidShake's moving box
     escaped[5:, 0, 0] = upper[5:, 0] + 2 * step
-    out = physical.physical(escaped, truth, boundary)
+    out = physical.check_rollout(escaped, truth, boundary, container)
     assert not out["inside"] and out["outside_m"] == pytest.approx(2 * step, rel=1e-3)
     clumped = truth.positions.copy()
     clumped[-1] = clumped[-1].mean(0) + 0.5 * (clumped[-1] - clumped[-1].mean(0))  # half the spacing
-    out = physical.physical(clumped, truth, boundary)
+    out = physical.check_rollout(clumped, truth, boundary, container)
     assert out["inside"] and not out["statistics_close"] and out["last_spacing_ratio"] == pytest.approx(0.5, rel=1e-3)

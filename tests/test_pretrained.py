@@ -12,11 +12,11 @@ import pytest
 import torch
 
 from dpi import pretrained
-from dpi.bench.pretrained import median_run, record
+from dpi.bench.pretrained import flex_mse, median_run, record
 from dpi.evaluation import evaluate_split
 from dpi.io.rollouts import RolloutSet, split_paths
 from dpi.simulator import LearnedSimulator
-from tasks.checkpoints import load_task
+from tasks.checkpoints import KEPT, load_task, ship_checkpoint
 from tests.helpers import ROOT, needs_reference, reference_dir
 
 SHIPPED = pretrained.names()
@@ -34,8 +34,6 @@ def test_a_shipped_checkpoint_rolls_out_a_simulated_rollout(name, simulated_data
 @needs_reference
 @pytest.mark.parametrize("name", SHIPPED)
 def test_a_shipped_checkpoint_reproduces_its_flex_figure(name):
-    from dpi.bench.pretrained import flex_mse
-
     recorded = pretrained.records()[name]["flex_rollout_mse"]
     assert flex_mse(pretrained.resolve(f"pretrained:{name}"), reference_dir()) == pytest.approx(recorded, rel=0.01)
 
@@ -52,9 +50,9 @@ def test_shipping_keeps_the_median_seed_with_what_loading_needs(simulated_data, 
     chosen = median_run(runs)
     errors = {run: json.loads((run / "metrics.json").read_text())["rollout_mse"] for run in runs}
     assert sorted(errors.values())[1] == errors[chosen]
-    shipped = pretrained.ship(chosen / "checkpoints" / "best.ckpt", "fluidfall", tmp_path / "package")
+    shipped = ship_checkpoint(chosen / "checkpoints" / "best.ckpt", tmp_path / "package" / "fluidfall.ckpt")
     kept = torch.load(shipped, weights_only=False)
-    assert set(kept) <= set(pretrained.KEPT) and "optimizer_states" not in kept
+    assert set(kept) == set(KEPT)  # the weights and what rebuilds the model; no optimiser or loop state
     full = torch.load(chosen / "checkpoints" / "best.ckpt", weights_only=False)
     for key, weight in full["state_dict"].items():
         assert torch.equal(kept["state_dict"][key], weight)

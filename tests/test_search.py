@@ -15,6 +15,7 @@ import optuna
 from omegaconf import OmegaConf
 from optuna.trial import TrialState
 
+from dpi.search import trials_to_run
 from tests.helpers import ROOT
 
 # A tiny budget: the search's structure, not its result, is under test.
@@ -26,6 +27,7 @@ TINY = [
     "search_valid_rollouts=2",
     "logger=none",
     "hydra.sweeper.n_trials=4",
+    "hydra.launcher.n_jobs=2",  # batches of two on any machine: one finishes before the next starts
     "hydra.sweeper.sampler.n_startup_trials=2",
 ]
 
@@ -107,5 +109,19 @@ def test_a_search_needs_enough_valid_rollouts(simulated_data, tmp_path):
     assert out.stderr.strip().splitlines()[-1] == (
         f"error: search_valid_rollouts: the search's objective needs at least 10 valid rollouts; "
         f"{simulated_data / 'ricegrip'} has 2: python -m dpi.generate env=ricegrip "
-        f"generate.n_rollouts=<train + 10> generate.valid_rollouts=10"
+        f"generate.n_rollouts=64 generate.valid_rollouts=10 paths.data_dir={simulated_data}"
     )
+
+
+def test_the_study_size_counts_earlier_trials_and_requeues_those_cut_short(tmp_path):
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    assert trials_to_run(storage, "ricegrip", 4) == (4, 0)  # no study yet
+    study = optuna.create_study(study_name="ricegrip", storage=storage)
+    done = study.ask()
+    study.tell(done, done.suggest_float("task.lr", 1e-4, 1e-2))
+    cut_short = study.ask()  # a stopped search leaves it running
+    lr = cut_short.suggest_float("task.lr", 1e-4, 1e-2)
+    assert trials_to_run(storage, "ricegrip", 4) == (3, 2)
+    assert study.trials[1].state == TrialState.FAIL
+    again = study.ask()
+    assert again.suggest_float("task.lr", 1e-4, 1e-2) == lr

@@ -16,6 +16,7 @@ physical_params: {}
 # distance to it directly, which keeps learned rollouts out of the floor.
 boundary: {lower: [null, 0.025, null], upper: [null, null, null]}
 box: {height: 1.0, border: 0.025, depth: 0.2}   # metres; the box's x width is sampled per rollout
+container: true              # the shapes hold the particles: a long rollout stays in their box (dpi/bench/physical.py)
 randomization:
   dim_x: [10, 11]            # particles, inclusive
   dim_y: [15, 19]

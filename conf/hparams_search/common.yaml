@@ -13,6 +13,8 @@ search_valid_rollouts: 10
 eval_rollouts: null          # the objective is over every valid rollout
 flex_eval: false             # FleX's reference rollouts are the test, never the tuning set
 sweep_name: search_${env.name}
+bootstrap_rollouts: 64       # the data a search reads, made beforehand: the recipe's 54 train rollouts ...
+bootstrap_valid_rollouts: 10 # ... and 10 valid ones
 datamodule:
   num_workers: 0             # parallel trials use the cores better; the worker changes speed, not results
 model:                       # one width for the whole network, searched as model.effect
@@ -28,8 +30,8 @@ hydra:
     direction: minimize
     n_trials: 20             # the study's size: a resumed search runs only the trials it lacks
     n_jobs: ${hydra.launcher.n_jobs}
-    max_failure_rate: 0.25   # a trial that raises is recorded as failed; more than this share of a batch stops the search
+    max_failure_rate: 0.5    # a trial that raises is recorded as failed; a batch that fails all its trials stops the search
     sampler:
       _target_: optuna.samplers.TPESampler
-      seed: 0
+      seed: 0                # a resumed search adds the study's trial count (dpi.search.ResumeStudy)
       n_startup_trials: 8    # random trials before TPE models the objective

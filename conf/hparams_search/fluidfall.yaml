@@ -6,6 +6,9 @@ defaults:
   - common
   - override /env: fluidfall
 
+bootstrap_rollouts: 200      # the recipe's 180 train rollouts and 20 valid ones
+bootstrap_valid_rollouts: 20
+
 hydra:
   sweeper:
     params:

@@ -26,7 +26,7 @@ import torch  # noqa: E402
 import yaml  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
-from dpi.bench.physical import physical  # noqa: E402
+from dpi.bench.physical import check_rollout  # noqa: E402
 from dpi.configs import env_config  # noqa: E402
 from dpi.experiments.tables import DIVERGED  # noqa: E402
 from dpi.metrics import step_mse  # noqa: E402
@@ -80,9 +80,8 @@ def predictions(model, rollouts) -> list[np.ndarray]:
     return [simulator.rollout([r])[0].positions for r in rollouts]
 
 
-def per_step_errors(model, rollouts, predicted: list[np.ndarray] | None = None) -> np.ndarray:
-    """MSE per step of each rollout (R, T); +inf from where a rollout diverged."""
-    predicted = predictions(model, rollouts) if predicted is None else predicted
+def per_step_errors(predicted: list[np.ndarray], rollouts) -> np.ndarray:
+    """MSE per step of each predicted rollout (R, T); +inf from where a rollout diverged."""
     return np.stack([step_mse(p, r.positions) for p, r in zip(predicted, rollouts)])
 
 
@@ -100,8 +99,9 @@ def measure(checkpoint: Path, model: torch.nn.Module, scenes: dict, factor: int)
     env, long = scenes["env"], scenes["long"]
     frames = int(env["frames"])
     predicted = predictions(model, long)
-    errors = per_step_errors(model, long, predicted)
-    checks = [physical(p, r, env["boundary"]) for p, r in zip(predicted, long)]
+    errors = per_step_errors(predicted, long)
+    container = bool(env.get("container", False))
+    checks = [check_rollout(p, r, env["boundary"], container) for p, r in zip(predicted, long)]
     finite = np.isfinite(errors).all(1)
     lost = ~finite | (errors[:, -1] > DIVERGED)
     mean = errors.mean(0)  # +inf where any rollout diverged
@@ -127,7 +127,7 @@ def measure(checkpoint: Path, model: torch.nn.Module, scenes: dict, factor: int)
     out["particles_1x"], out["mse_1x"] = out["particles"], out["mse_trained_length"]
     for name in ("2x", "4x"):
         out[f"particles_{name}"] = int(np.mean([r.positions.shape[1] for r in scenes[name]]))
-        out[f"mse_{name}"] = float(per_step_errors(model, scenes[name])[:, 1:].mean())
+        out[f"mse_{name}"] = float(per_step_errors(predictions(model, scenes[name]), scenes[name])[:, 1:].mean())
     return out
 
 

@@ -1,8 +1,8 @@
 """Whether a predicted rollout stays physical: every particle within one particle spacing of the scene's
 bounds at every step, and the last frame's spacing and neighbour counts within 25% of the truth's.
 
-The bounds are `env.boundary`'s faces and, where the kinematic shapes enclose every true particle at every
-frame (FluidShake's box), the box the shapes span at each frame. One particle spacing is the median
+The bounds are `env.boundary`'s faces and, for an env whose shapes hold its particles (`env.container`:
+FluidShake's box), the box the shapes span at each frame. One particle spacing is the median
 nearest-neighbour distance of the true first frame. The statistics are those of docs/simulator.md
 (`dpi/bench/flex_compare.py`): the median nearest-neighbour spacing and the mean neighbours within 0.08 m.
 """
@@ -38,17 +38,16 @@ def shape_boxes(truth: Rollout) -> tuple[np.ndarray, np.ndarray]:
     return (truth.shape_positions - reach).min(1), (truth.shape_positions + reach).max(1)
 
 
-def scene_bounds(truth: Rollout, boundary: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Per frame, the lower and upper bound of each axis (-inf / +inf where none). Shapes: -> (T, 3), (T, 3)."""
+def scene_bounds(truth: Rollout, boundary: dict, container: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame, the lower and upper bound of each axis (-inf / +inf where none): `boundary`'s faces, and
+    with `container` (the env's shapes hold its particles) the box the shapes span. Shapes: -> (T, 3), (T, 3)."""
     frames = truth.positions.shape[0]
     faces = {side: [np.nan if f is None else f for f in boundary.get(side, [None] * 3)] for side in ("lower", "upper")}
     lower = np.tile(np.nan_to_num(np.array(faces["lower"], float), nan=-np.inf), (frames, 1))
     upper = np.tile(np.nan_to_num(np.array(faces["upper"], float), nan=np.inf), (frames, 1))
-    if truth.num_shapes:
+    if container and truth.num_shapes:
         box_lower, box_upper = shape_boxes(truth)
-        inside = (truth.positions >= box_lower[:, None]).all() and (truth.positions <= box_upper[:, None]).all()
-        if inside:  # the shapes contain the truth: a container, so they bound the prediction too
-            lower, upper = np.maximum(lower, box_lower), np.minimum(upper, box_upper)
+        lower, upper = np.maximum(lower, box_lower), np.minimum(upper, box_upper)
     return lower, upper
 
 
@@ -61,10 +60,10 @@ def farthest_outside(positions: np.ndarray, lower: np.ndarray, upper: np.ndarray
     return float(np.linalg.norm(excess, axis=-1).max())
 
 
-def physical(predicted: np.ndarray, truth: Rollout, boundary: dict) -> dict:
+def check_rollout(predicted: np.ndarray, truth: Rollout, boundary: dict, container: bool = False) -> dict:
     """The check on one predicted rollout. Shapes: predicted (T, N, 3) as `truth.positions`."""
     step = spacing(truth.positions[0])
-    out = {"spacing": step, "outside_m": farthest_outside(predicted, *scene_bounds(truth, boundary))}
+    out = {"spacing": step, "outside_m": farthest_outside(predicted, *scene_bounds(truth, boundary, container))}
     out["inside"] = out["outside_m"] <= step
     finite = np.isfinite(predicted[-1]).all()
     for name, statistic in (("spacing", spacing), ("neighbours", neighbours)):

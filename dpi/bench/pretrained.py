@@ -17,17 +17,22 @@ COLUMNS = (
     "valid rollout MSE",
     "seeds' valid MSE",
     "steps",
-    "minutes",
+    "training minutes",
     "command",
-    "date",
-    "hardware",
+    "shipped and measured on",
 )
 
 
 def median_run(runs: list[Path]) -> Path:
     """The run whose valid rollout MSE is the median of `runs`' (the lower middle of an even count)."""
-    ranked = sorted(runs, key=lambda run: read_run(run).metrics["rollout_mse"])
+    ranked = sorted(runs, key=lambda run: _valid_mse(read_run(run).metrics))
     return ranked[(len(ranked) - 1) // 2]
+
+
+def _valid_mse(metrics: dict) -> float:
+    """A run's valid rollout MSE; a diverged one's (null in metrics.json) ranks last."""
+    value = metrics.get("rollout_mse")
+    return float("inf") if value is None else float(value)
 
 
 def flex_mse(checkpoint: Path, reference: Path, threads: int = 1) -> float:
@@ -39,7 +44,8 @@ def flex_mse(checkpoint: Path, reference: Path, threads: int = 1) -> float:
 
 
 def record(run: Path, runs: list[Path], flex: float, threads: int) -> dict:
-    """What `checkpoints.json` keeps of a shipped run: its figures, the command, the date and hardware."""
+    """What `checkpoints.json` keeps of a shipped run: its figures and command, the date and hardware it
+    was shipped and measured on."""
     finished = read_run(run)
     metrics = finished.metrics
     return {
@@ -47,22 +53,22 @@ def record(run: Path, runs: list[Path], flex: float, threads: int) -> dict:
         "flex_rollout_mse": flex,
         "valid_rollout_mse": metrics["rollout_mse"],
         "valid_rollouts": metrics["rollouts"],
-        "seeds_valid_rollout_mse": sorted(read_run(r).metrics["rollout_mse"] for r in runs),
+        "seeds_valid_rollout_mse": sorted(_valid_mse(read_run(r).metrics) for r in runs),
         "steps": metrics["train_steps"],
         "minutes": round(metrics["train_seconds"] / 60, 1),
         "command": finished.command,
-        "date": datetime.date.today().isoformat(),
-        "hardware": hardware(threads),
+        "shipped_date": datetime.date.today().isoformat(),
+        "shipped_hardware": hardware(threads),  # where the FleX figure was measured
     }
 
 
 def table(records: dict[str, dict]) -> str:
-    lines = ["| " + " | ".join(COLUMNS) + " |", "| --- | ---: | ---: | --- | ---: | ---: | --- | --- | --- |"]
+    lines = ["| " + " | ".join(COLUMNS) + " |", "| --- | ---: | ---: | --- | ---: | ---: | --- | --- |"]
     for name, r in sorted(records.items()):
         seeds = ", ".join(f"{v:.3g}" for v in r["seeds_valid_rollout_mse"])
         valid = f"{r['valid_rollout_mse']:.3g} ({r['valid_rollouts']} rollouts)"
         lines.append(
             f"| `pretrained:{name}` | {r['flex_rollout_mse']:.3g} | {valid} | {seeds} | {r['steps']} "
-            f"| {r['minutes']} | `{r['command']}` | {r['date']} | {r['hardware']} |"
+            f"| {r['minutes']} | `{r['command']}` | {r['shipped_date']}, {r['shipped_hardware']} |"
         )
     return "\n".join(lines)

@@ -7,16 +7,12 @@ import json
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from dpi.errors import UserError
-from dpi.io.atomic import atomic_path, write_text_atomic
+from dpi.io.atomic import write_text_atomic
 
 FOLDER = Path(__file__).resolve().parent
 PREFIX = "pretrained:"
 RECORDS = "checkpoints.json"
-# What rebuilds and runs the model (weights, env, model settings, statistics): no optimiser or loop state.
-KEPT = ("state_dict", "hyper_parameters", "hparams_name", "pytorch-lightning_version", "epoch", "global_step")
 
 
 def names(folder: Path = FOLDER) -> list[str]:
@@ -41,15 +37,6 @@ def records(folder: Path = FOLDER) -> dict[str, dict[str, Any]]:
     """Per shipped name, the figures it was measured at (FleX and valid rollout MSE, steps, command, ...)."""
     path = folder / RECORDS
     return json.loads(path.read_text()) if path.is_file() else {}
-
-
-def ship(checkpoint: str | Path, name: str, folder: Path = FOLDER) -> Path:
-    """Write a run's checkpoint as the shipped `<name>.ckpt`, only what loading it needs (`KEPT`)."""
-    full = torch.load(checkpoint, map_location="cpu", weights_only=False)
-    path = folder / f"{name}.ckpt"
-    with atomic_path(path) as tmp:
-        torch.save({key: full[key] for key in KEPT if key in full}, tmp)
-    return path
 
 
 def set_record(name: str, record: dict[str, Any], folder: Path = FOLDER) -> None:
