@@ -74,6 +74,18 @@ class WeightSnapshots:
             self.latest_epoch[0] = max(int(self.latest_epoch[0]), epoch)
             self.changed.notify_all()
 
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """The published weights, kept in a checkpoint: the batches after it are pushed forward with
+        weights published before it."""
+        return {"slots": self.slots.clone(), "keys": self.keys.clone(), "latest_epoch": self.latest_epoch.clone()}
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        with self.changed:
+            self.slots.copy_(state["slots"])
+            self.keys.copy_(state["keys"])
+            self.latest_epoch.copy_(state["latest_epoch"])
+            self.changed.notify_all()
+
     def stop(self) -> None:
         """Training ended: waiting loaders give up (their batches are not used)."""
         with self.changed:
@@ -120,7 +132,8 @@ class Pushforward:
         return batch
 
     def epoch_started(self, model: torch.nn.Module, epoch: int) -> None:
-        self.snapshots.publish(model, epoch, 0)
+        if int(self.snapshots.latest_epoch[0]) < epoch:  # a run resumed mid-epoch restores its epoch's
+            self.snapshots.publish(model, epoch, 0)
 
     def batch_trained(self, model: torch.nn.Module, batch: ParticleGraph) -> None:
         self.snapshots.publish(model, batch.epoch, batch.position + 1)

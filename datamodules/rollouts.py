@@ -107,8 +107,9 @@ class TrueBatches:
 
 
 class EpochShuffle(Sampler[int]):
-    """A shuffled order per epoch that depends only on (seed, epoch), so a run resumed from a checkpoint
-    at an epoch's end sees the batches the uninterrupted run saw. Lightning calls `set_epoch`.
+    """A shuffled order per epoch that depends only on (seed, epoch), so a resumed run sees the batches
+    the uninterrupted run saw. Lightning calls `set_epoch`; `resume = (epoch, items)` leaves out that
+    epoch's first `items` (trained before the checkpoint the run resumed from).
 
     The orders are those of a DataLoader shuffling with a generator seeded with `seed`: per epoch it
     draws its workers' base seed (once in all with persistent workers) and two permutations. `tagged`
@@ -117,6 +118,7 @@ class EpochShuffle(Sampler[int]):
     def __init__(self, size: int, seed: int, persistent_workers: bool, tagged: bool = False):
         self.size, self.seed, self.persistent_workers, self.tagged = size, seed, persistent_workers, tagged
         self.epoch = 0
+        self.resume: tuple[int, int] | None = None
 
     def set_epoch(self, epoch: int) -> None:
         self.epoch = int(epoch)
@@ -131,9 +133,11 @@ class EpochShuffle(Sampler[int]):
                 torch.empty((), dtype=torch.int64).random_(generator=generator)
             order = torch.randperm(self.size, generator=generator)
             torch.randperm(self.size, generator=generator)  # RandomSampler's draw for a remainder (of none)
+        skip = self.resume[1] if self.resume is not None and self.resume[0] == self.epoch else 0
+        places = list(enumerate(order.tolist()))[skip:]
         if self.tagged:
-            return iter([(self.epoch, place, item) for place, item in enumerate(order.tolist())])
-        return iter(order.tolist())
+            return iter([(self.epoch, place, item) for place, item in places])
+        return iter([item for _, item in places])
 
 
 class SampleKeys(Dataset):
@@ -180,6 +184,20 @@ class RolloutDataModule(pl.LightningDataModule):
         self.datasets: dict[str, RolloutSamples] = {}
         self.stats: dict[str, dict] | None = None
         self.pushforward: Pushforward | None = None
+        self.resume: tuple[int, int] | None = None  # (epoch, batches trained) of the checkpoint resumed from
+
+    def state_dict(self) -> dict[str, int]:
+        """Where training is in its epoch, kept in each checkpoint: a run resumed from one written
+        mid-epoch goes on with the batches the uninterrupted run trained next."""
+        trainer = self.trainer
+        if trainer is None or trainer.state.fn != "fit":
+            return {}
+        trained = trainer.fit_loop.epoch_loop.batch_progress.current.completed
+        return {"epoch": trainer.current_epoch, "batches_trained": trained}
+
+    def load_state_dict(self, state: dict[str, int]) -> None:
+        if state:
+            self.resume = (int(state["epoch"]), int(state["batches_trained"]))
 
     def setup(self, stage: str | None = None) -> None:
         if self.datasets:
@@ -225,11 +243,13 @@ class RolloutDataModule(pl.LightningDataModule):
 
     def train_dataloader(self) -> DataLoader:
         dataset = self.datasets["train"]
-        if self.pushforward is None:
-            sampler = EpochShuffle(len(dataset), self.seed, self.num_workers > 0)
+        # keyed samples with pushforward, so the same pushforward steps are drawn whatever the workers
+        keyed = self.pushforward is not None
+        sampler = EpochShuffle(len(dataset), self.seed, self.num_workers > 0 and not keyed, tagged=keyed)
+        if self.resume is not None:
+            sampler.resume = (self.resume[0], self.resume[1] * self.batch_size)
+        if not keyed:
             return self._loader(range(len(dataset)), TrueBatches(dataset), sampler)
-        # keyed samples, so the same pushforward steps are drawn whatever the workers
-        sampler = EpochShuffle(len(dataset), self.seed, persistent_workers=False, tagged=True)
         return self._loader(SampleKeys(dataset, self.batch_size), self.pushforward, sampler)
 
     def val_dataloader(self) -> DataLoader:

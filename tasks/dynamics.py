@@ -230,10 +230,14 @@ class DynamicsTask(pl.LightningModule):
         checkpoint["torch_random_state"] = torch.get_rng_state()
         if self.plateau is not None:
             checkpoint["plateau_state"] = self.plateau.state_dict()
+        if self.loader_pushforward is not None:
+            checkpoint["pushforward_weights"] = self.loader_pushforward.snapshots.state_dict()
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         if "torch_random_state" in checkpoint:
             torch.set_rng_state(checkpoint["torch_random_state"])
+        if self.loader_pushforward is not None and "pushforward_weights" in checkpoint:
+            self.loader_pushforward.snapshots.load_state_dict(checkpoint["pushforward_weights"])
         # a checkpoint written while Lightning held the schedule keeps it among its lr_schedulers
         held = [s for s in checkpoint.get("lr_schedulers", ()) if "num_bad_epochs" in s]
         self._plateau_state = checkpoint.get("plateau_state") or (held[0] if held else None)

@@ -4,8 +4,10 @@ rollouts, and where the optional FleX reference data is."""
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
+import lightning.pytorch as pl
 import numpy as np
 import pytest
 import torch
@@ -132,3 +134,19 @@ class Diverging(torch.nn.Module):
         self.calls += 1
         particles = int((graph.node_type == NodeType.PARTICLE).sum())
         return torch.full((particles, 3), 10.0).pow(2**self.calls)  # float32: inf from 1e64
+
+
+class HoldValidation(pl.Callback):
+    """Holds a run inside its `at`-th validation (sanity check not counted): at that validation's first
+    batch, after its rollouts, it writes the file `marker` and waits, so that a test can kill the run there."""
+
+    def __init__(self, marker: str, at: int = 2):
+        self.marker, self.at, self.seen = Path(marker), at, 0
+
+    def on_validation_batch_start(self, trainer, pl_module, batch, batch_idx, dataloader_idx=0) -> None:
+        if trainer.sanity_checking or batch_idx != 0:
+            return
+        self.seen += 1
+        if self.seen == self.at:
+            self.marker.touch()
+            time.sleep(600)

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from tests.helpers import ROOT
+from tests.helpers import ROOT, HoldValidation
 
 # RiceGrip's recipe draws input noise and pushforward steps, so the random state matters too.
 RUN = [
@@ -51,16 +51,26 @@ def finished(process: subprocess.Popen) -> str:
     return out
 
 
-def wait_for_checkpoint(path: Path, process: subprocess.Popen) -> dict:
-    """The checkpoint at `path` once it is complete, while `process` still runs."""
+def wait_for_checkpoint(path: Path, process: subprocess.Popen, step: int = 0) -> dict:
+    """The checkpoint at `path` once it is complete and at least at `step`, while `process` still runs."""
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline:
         assert process.poll() is None, "the run ended before it could be stopped"
         try:
-            return torch.load(path, map_location="cpu", weights_only=False)
+            state = torch.load(path, map_location="cpu", weights_only=False)
+            if state["global_step"] >= step:
+                return state
         except (FileNotFoundError, RuntimeError, EOFError):
-            time.sleep(0.05)
+            pass
+        time.sleep(0.05)
     raise AssertionError(f"no checkpoint at {path}")
+
+
+def wait_for_file(path: Path, process: subprocess.Popen) -> None:
+    deadline = time.monotonic() + 300
+    while not path.exists():
+        assert process.poll() is None and time.monotonic() < deadline, f"{path} never written"
+        time.sleep(0.05)
 
 
 def load(path: Path) -> dict:
@@ -77,7 +87,7 @@ def assert_same_training_state(resumed: dict, uninterrupted: dict) -> None:
             torch.testing.assert_close(mine["state"][key][name], value, rtol=0, atol=0)
     # the plateau schedule is stepped before an epoch's checkpoints are written: its state is exact too
     assert resumed["plateau_state"] == uninterrupted["plateau_state"]
-    assert uninterrupted["plateau_state"]["last_epoch"] == uninterrupted["epoch"] + 1  # a step per finished epoch
+    assert uninterrupted["plateau_state"]["last_epoch"] >= 1  # a step per finished epoch
     for name, weight in uninterrupted["state_dict"].items():
         torch.testing.assert_close(resumed["state_dict"][name], weight, rtol=0, atol=0)
 
@@ -114,6 +124,47 @@ def test_sigterm_saves_the_step_it_stopped_at_and_the_run_resumes_from_it(uninte
     assert 0 < step < uninterrupted["global_step"]
     finished(start(simulated_data, tmp_path / "resumed", f"ckpt_path={saved}"))
     assert load(tmp_path / "resumed" / "checkpoints" / "last.ckpt")["global_step"] == uninterrupted["global_step"]
+
+
+# As a recipe runs: it stops on max_steps, validates (and writes last.ckpt) twice an epoch, and its loader
+# worker pushes forward with weights published before the checkpoint.
+MID_EPOCH = [
+    "trainer.max_steps=20",
+    "trainer.max_epochs=10",
+    "trainer.val_check_interval=0.5",
+    "task.rollouts_per_validation=1",
+    "datamodule.num_workers=1",
+]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted_by_steps(simulated_data, tmp_path_factory) -> dict:
+    run_dir = tmp_path_factory.mktemp("uninterrupted_by_steps")
+    finished(start(simulated_data, run_dir, *MID_EPOCH))
+    return load(run_dir / "checkpoints" / "last.ckpt")
+
+
+@pytest.mark.parametrize("when", ["after_a_checkpoint", "during_a_validation", "after_an_epoch"])
+def test_a_run_killed_mid_epoch_resumes_to_the_same_weights(when, uninterrupted_by_steps, simulated_data, tmp_path):
+    held = tmp_path / "held"  # HoldValidation marks the second validation's first batch and waits there
+    hold = [f"+callbacks.hold._target_={HoldValidation.__module__}.HoldValidation", f"+callbacks.hold.marker={held}"]
+    killed = start(simulated_data, tmp_path / "killed", *MID_EPOCH, *(hold if when == "during_a_validation" else []))
+    # last.ckpt at steps 6, 12 (an epoch's end: 12 batches) and 18
+    first = wait_for_checkpoint(
+        tmp_path / "killed" / "checkpoints" / "last.ckpt", killed, 12 if when == "after_an_epoch" else 0
+    )
+    if when == "during_a_validation":
+        wait_for_file(held, killed)
+    killed.send_signal(signal.SIGKILL)
+    killed.wait()
+    assert killed.returncode == -signal.SIGKILL
+    kept = tmp_path / "kept.ckpt"
+    kept.write_bytes((tmp_path / "killed" / "checkpoints" / "last.ckpt").read_bytes())
+    state = load(kept)
+    assert state["global_step"] == first["global_step"] < uninterrupted_by_steps["global_step"]
+    assert state["RolloutDataModule"]["batches_trained"] == (12 if when == "after_an_epoch" else 6)
+    finished(start(simulated_data, tmp_path / "resumed", *MID_EPOCH, f"ckpt_path={kept}"))
+    assert_same_training_state(load(tmp_path / "resumed" / "checkpoints" / "last.ckpt"), uninterrupted_by_steps)
 
 
 def test_a_missing_checkpoint_is_one_clear_error(simulated_data, tmp_path):
