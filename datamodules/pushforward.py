@@ -74,12 +74,17 @@ class WeightSnapshots:
             self.latest_epoch[0] = max(int(self.latest_epoch[0]), epoch)
             self.changed.notify_all()
 
+    def holds(self, epoch: int, position: int) -> bool:
+        return torch.equal(self.keys[position % (LAG + 1)], torch.tensor([epoch, position]))
+
     def state_dict(self) -> dict[str, torch.Tensor]:
         """The published weights, kept in a checkpoint: the batches after it are pushed forward with
         weights published before it."""
         return {"slots": self.slots.clone(), "keys": self.keys.clone(), "latest_epoch": self.latest_epoch.clone()}
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        if state["slots"].shape != self.slots.shape:
+            return  # another model's: loading its weights fails next, with Lightning's error
         with self.changed:
             self.slots.copy_(state["slots"])
             self.keys.copy_(state["keys"])
@@ -131,9 +136,12 @@ class Pushforward:
         batch.epoch, batch.position = epoch, position
         return batch
 
-    def epoch_started(self, model: torch.nn.Module, epoch: int) -> None:
-        if int(self.snapshots.latest_epoch[0]) < epoch:  # a run resumed mid-epoch restores its epoch's
-            self.snapshots.publish(model, epoch, 0)
+    def epoch_started(self, model: torch.nn.Module, epoch: int, position: int = 0) -> None:
+        """Training starts `epoch` at batch `position` (> 0 resuming mid-epoch): the weights the next
+        batches need that no checkpoint restored are published as the model's now."""
+        for before in range(max(position - LAG, 0), position + 1):
+            if not self.snapshots.holds(epoch, before):
+                self.snapshots.publish(model, epoch, before)
 
     def batch_trained(self, model: torch.nn.Module, batch: ParticleGraph) -> None:
         self.snapshots.publish(model, batch.epoch, batch.position + 1)

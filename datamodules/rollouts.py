@@ -190,10 +190,14 @@ class RolloutDataModule(pl.LightningDataModule):
         """Where training is in its epoch, kept in each checkpoint: a run resumed from one written
         mid-epoch goes on with the batches the uninterrupted run trained next."""
         trainer = self.trainer
-        if trainer is None or trainer.state.fn != "fit":
-            return {}
-        trained = trainer.fit_loop.epoch_loop.batch_progress.current.completed
-        return {"epoch": trainer.current_epoch, "batches_trained": trained}
+        if trainer is None or trainer.state.fn != "fit" or trainer.world_size > 1:
+            return {}  # several processes split the order after EpochShuffle: they restart the epoch's
+        epoch = trainer.fit_loop.epoch_progress.current.started - 1  # current_epoch moves on at its end
+        return {"epoch": epoch, "batches_trained": trainer.fit_loop.epoch_loop.batch_progress.current.completed}
+
+    def resume_position(self, epoch: int) -> int:
+        """Batches of `epoch` trained before the checkpoint this run resumed from."""
+        return self.resume[1] if self.resume is not None and self.resume[0] == epoch else 0
 
     def load_state_dict(self, state: dict[str, int]) -> None:
         if state:

@@ -141,7 +141,8 @@ class DynamicsTask(pl.LightningModule):
 
     def _report_epoch_start(self) -> None:
         if self.loader_pushforward is not None:
-            self.loader_pushforward.epoch_started(self.model, self.current_epoch)
+            position = self.trainer.datamodule.resume_position(self.current_epoch)
+            self.loader_pushforward.epoch_started(self.model, self.current_epoch, position)
 
     def on_train_batch_end(self, outputs: Any, batch: ParticleGraph, batch_index: int) -> None:
         if self.loader_pushforward is not None:

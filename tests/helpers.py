@@ -136,17 +136,25 @@ class Diverging(torch.nn.Module):
         return torch.full((particles, 3), 10.0).pow(2**self.calls)  # float32: inf from 1e64
 
 
-class HoldValidation(pl.Callback):
-    """Holds a run inside its `at`-th validation (sanity check not counted): at that validation's first
-    batch, after its rollouts, it writes the file `marker` and waits, so that a test can kill the run there."""
+class Hold(pl.Callback):
+    """Holds a run so that a test can kill it there: before the training batch that starts at global
+    step `step`, or at the first batch of validation number `validation` (the sanity check not counted),
+    after its rollouts. It writes the file `marker` and waits."""
 
-    def __init__(self, marker: str, at: int = 2):
-        self.marker, self.at, self.seen = Path(marker), at, 0
+    def __init__(self, marker: str, step: int | None = None, validation: int | None = None):
+        self.marker, self.step, self.validation, self.validations = Path(marker), step, validation, 0
+
+    def _hold(self) -> None:
+        self.marker.touch()
+        time.sleep(600)
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
+        if trainer.global_step == self.step:
+            self._hold()
 
     def on_validation_batch_start(self, trainer, pl_module, batch, batch_idx, dataloader_idx=0) -> None:
         if trainer.sanity_checking or batch_idx != 0:
             return
-        self.seen += 1
-        if self.seen == self.at:
-            self.marker.touch()
-            time.sleep(600)
+        self.validations += 1
+        if self.validations == self.validation:
+            self._hold()

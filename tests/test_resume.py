@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from tests.helpers import ROOT, HoldValidation
+from tests.helpers import ROOT, Hold
 
 # RiceGrip's recipe draws input noise and pushforward steps, so the random state matters too.
 RUN = [
@@ -51,18 +51,15 @@ def finished(process: subprocess.Popen) -> str:
     return out
 
 
-def wait_for_checkpoint(path: Path, process: subprocess.Popen, step: int = 0) -> dict:
-    """The checkpoint at `path` once it is complete and at least at `step`, while `process` still runs."""
+def wait_for_checkpoint(path: Path, process: subprocess.Popen) -> dict:
+    """The checkpoint at `path` once it is complete, while `process` still runs."""
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline:
         assert process.poll() is None, "the run ended before it could be stopped"
         try:
-            state = torch.load(path, map_location="cpu", weights_only=False)
-            if state["global_step"] >= step:
-                return state
+            return torch.load(path, map_location="cpu", weights_only=False)
         except (FileNotFoundError, RuntimeError, EOFError):
-            pass
-        time.sleep(0.05)
+            time.sleep(0.05)
     raise AssertionError(f"no checkpoint at {path}")
 
 
@@ -126,10 +123,10 @@ def test_sigterm_saves_the_step_it_stopped_at_and_the_run_resumes_from_it(uninte
     assert load(tmp_path / "resumed" / "checkpoints" / "last.ckpt")["global_step"] == uninterrupted["global_step"]
 
 
-# As a recipe runs: it stops on max_steps, validates (and writes last.ckpt) twice an epoch, and its loader
-# worker pushes forward with weights published before the checkpoint.
+# As a recipe runs: it stops on max_steps, validates (and writes last.ckpt) twice an epoch of 12 batches, at
+# steps 6, 12, 18 and 24, and its loader worker pushes forward with weights published before the checkpoint.
 MID_EPOCH = [
-    "trainer.max_steps=20",
+    "trainer.max_steps=24",
     "trainer.max_epochs=10",
     "trainer.val_check_interval=0.5",
     "task.rollouts_per_validation=1",
@@ -144,25 +141,33 @@ def uninterrupted_by_steps(simulated_data, tmp_path_factory) -> dict:
     return load(run_dir / "checkpoints" / "last.ckpt")
 
 
-@pytest.mark.parametrize("when", ["after_a_checkpoint", "during_a_validation", "after_an_epoch"])
-def test_a_run_killed_mid_epoch_resumes_to_the_same_weights(when, uninterrupted_by_steps, simulated_data, tmp_path):
-    held = tmp_path / "held"  # HoldValidation marks the second validation's first batch and waits there
-    hold = [f"+callbacks.hold._target_={HoldValidation.__module__}.HoldValidation", f"+callbacks.hold.marker={held}"]
-    killed = start(simulated_data, tmp_path / "killed", *MID_EPOCH, *(hold if when == "during_a_validation" else []))
-    # last.ckpt at steps 6, 12 (an epoch's end: 12 batches) and 18
-    first = wait_for_checkpoint(
-        tmp_path / "killed" / "checkpoints" / "last.ckpt", killed, 12 if when == "after_an_epoch" else 0
-    )
-    if when == "during_a_validation":
-        wait_for_file(held, killed)
+# where the run is killed: (Hold's arguments, last.ckpt's step, its epoch and batches of that epoch trained)
+KILLS = {
+    "just_after_a_mid_epoch_checkpoint": ("step=18", 18, 1, 6),
+    "during_a_validation": ("validation=2", 6, 0, 6),
+    "just_after_an_epoch_end": ("step=12", 12, 0, 12),
+}
+
+
+@pytest.mark.parametrize("when", KILLS)
+def test_a_run_killed_with_sigkill_resumes_to_the_same_weights(when, uninterrupted_by_steps, simulated_data, tmp_path):
+    where, step, epoch, trained = KILLS[when]
+    held = tmp_path / "held"
+    hold = [
+        f"+callbacks.hold._target_={Hold.__module__}.Hold",
+        f"+callbacks.hold.marker={held}",
+        f"+callbacks.hold.{where}",
+    ]
+    killed = start(simulated_data, tmp_path / "killed", *MID_EPOCH, *hold)
+    wait_for_file(held, killed)
     killed.send_signal(signal.SIGKILL)
     killed.wait()
     assert killed.returncode == -signal.SIGKILL
     kept = tmp_path / "kept.ckpt"
     kept.write_bytes((tmp_path / "killed" / "checkpoints" / "last.ckpt").read_bytes())
     state = load(kept)
-    assert state["global_step"] == first["global_step"] < uninterrupted_by_steps["global_step"]
-    assert state["RolloutDataModule"]["batches_trained"] == (12 if when == "after_an_epoch" else 6)
+    assert state["global_step"] == step
+    assert state["RolloutDataModule"] == {"epoch": epoch, "batches_trained": trained}
     finished(start(simulated_data, tmp_path / "resumed", *MID_EPOCH, f"ckpt_path={kept}"))
     assert_same_training_state(load(tmp_path / "resumed" / "checkpoints" / "last.ckpt"), uninterrupted_by_steps)
 
