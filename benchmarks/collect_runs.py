@@ -1,5 +1,5 @@
-"""A Markdown table of finished `dpi.train` runs: data size, training time, valid and FleX rollout MSE
-(dpi/bench/runs_table.py).
+"""A Markdown table of finished `dpi.train` runs: data size, training time, divergence, the validations after
+the first quarter against constant velocity, valid and FleX rollout MSE (dpi/bench/runs_table.py).
 
     python benchmarks/collect_runs.py <run dir> [<run dir> ...] [--out docs/results.md --section typed]
         [--plot docs/figures/typed.png]

@@ -8,8 +8,20 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from dpi.bench import batched, control_report, flex_compare, hard_cases, physical, scaling, seeds, steps, training
+from dpi.bench import (
+    batched,
+    control_report,
+    flex_compare,
+    hard_cases,
+    physical,
+    scaling,
+    seeds,
+    stability,
+    steps,
+    training,
+)
 from dpi.bench.markdown import table
+from dpi.bench.runs_table import against_constant_velocity
 from dpi.experiments.tables import DIVERGED
 from dpi.io.rollouts import RolloutFile
 from dpi.model.flops import MatrixProduct
@@ -143,3 +155,33 @@ def test_a_rollout_is_physical_inside_its_bounds_with_the_truths_statistics(env,
     clumped[-1] = clumped[-1].mean(0) + 0.5 * (clumped[-1] - clumped[-1].mean(0))  # half the spacing
     out = physical.check_rollout(clumped, truth, boundary, container)
     assert out["inside"] and not out["statistics_close"] and out["last_spacing_ratio"] == pytest.approx(0.5, rel=1e-3)
+
+
+def test_each_run_is_set_against_constant_velocity_of_its_own_seed_else_the_envs():
+    metrics = [
+        {"env": "ricegrip", "model": "constant_velocity", "seed": 0, "rollout_mse": 4.0, "flex/rollout_mse": 3.0},
+        {"env": "ricegrip", "model": "constant_velocity", "seed": 1, "rollout_mse": 2.0, "flex/rollout_mse": 3.0},
+        {"env": "ricegrip", "model": "dpi", "seed": 1, "rollout_mse": 1.0, "flex/rollout_mse": 1.5},
+        {"env": "ricegrip", "model": "dpi", "seed": 2, "rollout_mse": 1.0, "flex/rollout_mse": None},
+    ]
+    rows = [{} for _ in metrics]
+    against_constant_velocity(rows, metrics)
+    assert rows[2]["constant velocity / this (valid, FleX)"] == "2.0x, 2.0x"  # seed 1's own
+    assert rows[3]["constant velocity / this (valid, FleX)"] == "4.0x"  # no seed 2: the env's first; FleX diverged
+
+
+def test_stability_judges_the_validations_after_the_first_quarter(tmp_path):
+    csv = tmp_path / "metrics.csv"
+    csv.write_text(
+        "epoch,step,train/loss,valid/rollout_mse,valid/cv_rollout_mse\n"
+        "0,5,1.0,,\n"  # a training row
+        "0,9,,0.5,2.0\n"  # in the first quarter: not judged, but the best so far
+        "0,19,,1.0,2.0\n"
+        "0,29,,3.0,2.0\n"  # above constant velocity, 6x the best before it
+        "0,39,,inf,2.0\n"  # diverged
+    )
+    history = stability.validation_history(csv)
+    assert [step for step, _, _ in history] == [9, 19, 29, 39]
+    judged = stability.stability(history, max_steps=40)
+    assert judged == {"validations": 3, "above_constant_velocity": 2, "worst_over_best": float("inf")}
+    assert stability.stability(history[:3], max_steps=40)["worst_over_best"] == 6.0

@@ -1,11 +1,13 @@
-"""A Markdown table of finished `dpi.train` runs: data size, training time, valid and FleX rollout MSE,
-against constant velocity on the same env, and a figure of FleX rollout MSE against training minutes.
-Each run dir holds the `metrics.json` and `.hydra/overrides.yaml` that `dpi.train` writes."""
+"""A Markdown table of finished `dpi.train` runs: data size, training time, divergence, how its later
+validations held (dpi/bench/stability.py), valid and FleX rollout MSE against constant velocity's, and a
+figure of FleX rollout MSE against training minutes. Each run dir holds the `metrics.json` and
+`.hydra/overrides.yaml` that `dpi.train` writes."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+from dpi.bench.stability import summary
 from dpi.experiments.runs import read_run
 from dpi.io.rollouts import RolloutSet, split_paths
 
@@ -17,10 +19,16 @@ def spread(metrics: dict, key: str) -> str:
 
 
 def against_constant_velocity(rows: list[dict], metrics: list[dict]) -> None:
-    """Add how many times lower each run's errors are than constant velocity's on the same env."""
-    floor = {m["env"]: m for m in metrics if m["model"] == "constant_velocity"}
+    """Add how many times lower each run's errors are than constant velocity's on the same env: its
+    run of the same seed where there is one (a run that simulates its own rollouts simulates its seed's),
+    else the env's first."""
+    floors: dict = {}
+    for m in metrics:
+        if m["model"] == "constant_velocity":
+            floors.setdefault(m["env"], m)
+            floors.setdefault((m["env"], m.get("seed")), m)
     for row, m in zip(rows, metrics):
-        cv = floor.get(m["env"])
+        cv = floors.get((m["env"], m.get("seed")), floors.get(m["env"]))
         ratios = []
         for key in ("rollout_mse", "flex/rollout_mse"):
             if cv is not None and m.get(key) and cv.get(key):
@@ -31,7 +39,7 @@ def against_constant_velocity(rows: list[dict], metrics: list[dict]) -> None:
 def run_row(run: Path) -> tuple[dict, str, dict]:
     """One run's figures, the command that made it, and its metrics.json."""
     finished = read_run(run)
-    metrics = finished.metrics
+    metrics = {**finished.metrics, "seed": finished.setting("seed")}
     train = RolloutSet(split_paths(finished.data_dir, metrics["env"], "train"))  # relative: where it ran
     shown = [o for o in finished.overrides if not o.startswith(("paths.", "hydra."))]
     row = {
@@ -40,6 +48,8 @@ def run_row(run: Path) -> tuple[dict, str, dict]:
         "train rollouts": len(train),
         "training minutes": round(metrics["train_seconds"] / 60, 1),
         "training steps": metrics["train_steps"],
+        "diverged at step": metrics.get("diverged_at_step") or "",
+        "validations after the first quarter": summary(run, int(finished.setting("trainer.max_steps"))),
         "valid rollout MSE": spread(metrics, "rollout_mse"),
         "FleX rollout MSE": spread(metrics, "flex/rollout_mse") if "flex/rollout_mse" in metrics else "",
         "ms per step (graph + model)": f"{metrics['graph_ms_per_step']:.1f} + {metrics['model_ms_per_step']:.1f}",
