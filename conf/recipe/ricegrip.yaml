@@ -5,6 +5,7 @@ defaults:
 
 model:
   motion_scale: isotropic    # one velocity scale for all axes
+  layer_norm: true           # without it every seed's validations diverge (docs/results.md)
 task:
   rollouts_per_validation: 2
   velocity_noise: 0.02       # m/s random-walk input noise: without it rollouts drift
