@@ -36,11 +36,10 @@ def main() -> None:
     text = table(pretrained.records())
     print(text)
     if args.out:
-        runs = set(map(str, args.runs))
         command = shown_command(
             "benchmarks/ship_pretrained.py",
             {"--reference": "<reference dir>"},
-            lambda a: "<run dir>" if a in runs else a,
+            lambda a: "<run dir>" if Path(a) in args.runs else a,  # Path: a trailing "/" matches too
         )
         replace_section(args.out, "pretrained", f"{provenance(command, args.threads)}\n\n{text}")
 

@@ -35,12 +35,14 @@ def test_the_env_picks_its_cpu_recipe_and_the_paper_preset_drops_it(tmp_path):
     typed = compose_config("train", ["env=ricegrip"], tmp_path)
     assert typed.model.particle_hidden == 64 and typed.task.velocity_noise == 0.02 and typed.task.pushforward == 3
     assert typed.trainer.max_steps == 4000 and typed.bootstrap_rollouts == 60 and "max_time" not in typed.trainer
+    assert typed.model.layer_norm  # RiceGrip's recipe; the paper's architecture has none
     named = compose_config("train", ["experiment=cpu_fluidshake"], tmp_path)
     assert named.env.name == "fluidshake" and named.task.velocity_noise == 0.05
     assert named.trainer.max_steps == 6000  # the fluidshake recipe, not the default env's
     assert compose_config("train", ["env=fluidfall"], tmp_path).bootstrap_rollouts == 200
     paper = compose_config("train", ["experiment=paper_ricegrip"], tmp_path)
     assert paper.model.particle_hidden == 200 and paper.model.relation_hidden == 300
+    assert not paper.model.layer_norm
     assert paper.task.velocity_noise == 0.0 and paper.task.pushforward == 0 and paper.task.lr == 1e-4
     assert paper.trainer.get("max_steps", -1) == -1 and paper.trainer.max_epochs == 19
     assert compose_config("train", ["env=ricegrip", "task.velocity_noise=0.05"], tmp_path).task.velocity_noise == 0.05
