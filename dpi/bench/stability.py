@@ -40,10 +40,10 @@ def stability(history: list[tuple[int, float, float]], max_steps: int) -> dict:
 def summary(run: Path, max_steps: int) -> str:
     """One cell: '<above> of <n> above constant velocity, <r>x the best so far' for a run dir that logged
     to CSV (logger=csv), else empty."""
-    found = sorted(run.glob("csv/metrics.csv"))
-    if not found:
+    metrics_csv = run / "csv" / "metrics.csv"
+    if not metrics_csv.is_file():
         return ""
-    s = stability(validation_history(found[0]), max_steps)
+    s = stability(validation_history(metrics_csv), max_steps)
     if not s["validations"]:
         return ""
     return f"{s['above_constant_velocity']} of {s['validations']} above CV, {s['worst_over_best']:.3g}x the best so far"
