@@ -64,13 +64,19 @@ class RolloutSamples(Dataset):
         return self.batch_of([self.index[item]], collated=False)
 
     def batch_of(
-        self, samples: list[tuple[int, int]], states: list[FrameState] | None = None, collated: bool = True
+        self,
+        samples: list[tuple[int, int]],
+        states: list[FrameState] | None = None,
+        collated: bool = True,
+        targets: list[FrameState] | None = None,
     ) -> ParticleGraph:
         """Samples (rollout r, frame t) as one batch built together, with the true states at t + 1 as
-        targets; from `states` (one per sample, e.g. pushed forward) instead of the true states at t
-        where given."""
-        pairs = [self.states(r, t) for r, t in samples]
-        states = [now for now, _ in pairs] if states is None else states
+        targets; from `states` (one per sample, e.g. pushed forward) instead of the true states at t,
+        and to `targets` instead of the true states at t + 1, where given."""
+        if states is None or targets is None:  # read once, only where needed
+            pairs = [self.states(r, t) for r, t in samples]
+            states = [now for now, _ in pairs] if states is None else states
+            targets = [after for _, after in pairs] if targets is None else targets
         statics = [self.static(r) for r, _ in samples]
         graph_attrs = {"rollout": [r for r, _ in samples], "frame": [t for _, t in samples]}
         if collated:
@@ -82,7 +88,7 @@ class RolloutSamples(Dataset):
             StructureBatch.of([structure for structure, _ in statics]),
             states,
             torch.cat([params for _, params in statics]),
-            [after for _, after in pairs],
+            targets,
             collated=collated,
             **graph_attrs,
         )
@@ -238,11 +244,12 @@ class RolloutDataModule(pl.LightningDataModule):
             generator=torch.Generator().manual_seed(self.seed),
         )
 
-    def push_forward(self, model: torch.nn.Module, max_steps: int) -> Pushforward:
+    def push_forward(self, model: torch.nn.Module, max_steps: int, target: str = "position") -> Pushforward:
         """Train batches from now on are pushed forward by up to `max_steps` steps of (a copy of) the CPU
         model `model`, in the loader (its workers where `num_workers` > 0); training publishes its
-        weights to the returned Pushforward's snapshots (datamodules/pushforward.py)."""
-        self.pushforward = Pushforward(model, self.datasets["train"], max_steps, self.seed, self.num_workers > 0)
+        weights to the returned Pushforward's snapshots (datamodules/pushforward.py); `target` as there."""
+        train = self.datasets["train"]
+        self.pushforward = Pushforward(model, train, max_steps, self.seed, self.num_workers > 0, target)
         return self.pushforward
 
     def train_dataloader(self) -> DataLoader:

@@ -43,6 +43,9 @@ def test_the_env_picks_its_cpu_recipe_and_the_paper_preset_drops_it(tmp_path):
     paper = compose_config("train", ["experiment=paper_ricegrip"], tmp_path)
     assert paper.model.particle_hidden == 200 and paper.model.relation_hidden == 300
     assert not paper.model.layer_norm
+    boxbath = compose_config("train", ["env=boxbath"], tmp_path)
+    assert boxbath.model.layer_norm and "EMAWeightAveraging" in boxbath.callbacks.ema._target_
+    assert "ema" not in compose_config("train", ["experiment=paper_boxbath"], tmp_path).callbacks
     assert paper.task.velocity_noise == 0.0 and paper.task.pushforward == 0 and paper.task.lr == 1e-4
     assert paper.trainer.get("max_steps", -1) == -1 and paper.trainer.max_epochs == 19
     assert compose_config("train", ["env=ricegrip", "task.velocity_noise=0.05"], tmp_path).task.velocity_noise == 0.05

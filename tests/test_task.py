@@ -1,10 +1,12 @@
+import pytest
 import torch
 from torch_geometric.data import Batch
 
 from datamodules.pushforward import pushed_forward
+from dpi.errors import ConfigError
 from dpi.graph.data import NodeType, RelationType
 from dpi.simulator import LearnedSimulator
-from tasks.dynamics import add_input_noise, add_position_noise, warmup_scale
+from tasks.dynamics import DynamicsTask, add_input_noise, add_position_noise, warmup_scale
 from tests.helpers import graph_part, samples_for, tiny_model
 
 
@@ -67,6 +69,24 @@ def test_pushforward_trains_on_the_models_own_prediction(simulated_data):
         torch.testing.assert_close(graph.pos[shapes], truth.pos[shapes])
         torch.testing.assert_close(graph.pos[roots], start.pos[roots])
     assert particles.sum() == batch.node_type.eq(NodeType.PARTICLE).sum()
+
+
+def test_pushforward_step_targets_take_the_truths_step_from_the_pushed_frame(simulated_data):
+    model = tiny_model("ricegrip", simulated_data)
+    dataset = samples_for(model, simulated_data, "ricegrip")
+    t = dataset.history + 10
+    simulator = LearnedSimulator(StandStill(model), dataset.builder)
+    pushed = pushed_forward(simulator, dataset, [(0, t)], steps=[2], target="step")
+    start, now = dataset.states(0, t - 2)[0], dataset.states(0, t)
+    p = pushed.node_type == NodeType.PARTICLE
+    # standing still for two steps: the pushed frame is the start; the target is the truth's step from it
+    torch.testing.assert_close(pushed.target_pos[p], start.positions + (now[1].positions - now[0].positions))
+    rest_step = now[1].rest_positions - now[0].rest_positions
+    torch.testing.assert_close(pushed.target_rest_pos[p], start.rest_positions + rest_step)
+    unpushed = pushed_forward(simulator, dataset, [(0, t)], steps=[0], target="step")
+    torch.testing.assert_close(unpushed.target_pos[p], now[1].positions)  # no steps: the true next frame
+    with pytest.raises(ConfigError, match="task.pushforward_target"):
+        DynamicsTask(env={}, model={}, stats={}, pushforward_target="truth")  # checked before anything is built
 
 
 def test_position_noise_moves_positions_alone_and_roots_follow(simulated_data):

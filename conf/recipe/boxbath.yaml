@@ -2,9 +2,11 @@
 # BoxBath on a CPU (common.yaml): what holds its rollouts (docs/results.md).
 defaults:
   - common
+  - /callbacks/average@callbacks.ema: ema  # with the weights' moving average the seeds agree (docs/results.md)
 
 model:
   motion_scale: isotropic    # one velocity scale for all axes
+  layer_norm: true           # with the average, every seed's FleX error within 1.2x of the others'
 task:
   rollouts_per_validation: 2 # the checkpoint is chosen on these: one rollout picks by luck
   velocity_noise: 0.03       # m/s random-walk input noise: without it the rollouts drifted

@@ -39,7 +39,9 @@ def measure(env: str, data: str, batch: int, workers: int, steps: int) -> dict:
     datamodule.setup("fit")
     optimiser = torch.optim.Adam(task.parameters(), lr=float(cfg.task.lr))
     hparams = task.hparams
-    pushforward = datamodule.push_forward(task.model, hparams.pushforward) if hparams.pushforward > 0 else None
+    pushforward = None
+    if hparams.pushforward > 0:
+        pushforward = datamodule.push_forward(task.model, hparams.pushforward, hparams.pushforward_target)
     if pushforward is not None:
         pushforward.epoch_started(task.model, 0)
     seconds = dict.fromkeys(PHASES, 0.0)
