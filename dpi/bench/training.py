@@ -42,7 +42,6 @@ def measure(env: str, data: str, batch: int, workers: int, steps: int) -> dict:
     pushforward = None
     if hparams.pushforward > 0:
         pushforward = datamodule.push_forward(task.model, hparams.pushforward, hparams.pushforward_target)
-    if pushforward is not None:
         pushforward.epoch_started(task.model, 0)
     seconds = dict.fromkeys(PHASES, 0.0)
     loader = iter(datamodule.train_dataloader())
