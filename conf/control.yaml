@@ -1,5 +1,5 @@
-# python -m dpi.control env=<fluidshake|ricegrip> ckpt=<.ckpt> [control.episodes=N] [control.methods=[...]]
-# Plans with the checkpoint's model, executes in the simulator, scores by the Chamfer distance to a
+# python -m dpi.control env=<fluidshake|ricegrip> [ckpt=<.ckpt>] [control.episodes=N] [control.methods=[...]]
+# Plans with the checkpoint's model (by default the env's shipped one), executes in the simulator, scores by the Chamfer distance to a
 # target (docs/control.md). The env's own settings are in control_env/<env>.yaml.
 defaults:
   - paths: default
@@ -8,7 +8,7 @@ defaults:
   - control_env: ${env}
   - _self_
 
-ckpt: ???
+ckpt: pretrained:${env.name}   # or a .ckpt path
 threads: 1                   # torch CPU threads
 control:
   episodes: 10

@@ -127,6 +127,32 @@ def test_the_control_report_pools_episodes_and_scores_the_estimates():
     assert errors[2] == "| stiffness | 0.200 | 0.300 | 2 |"  # |0.3-0.2|, |0.5-0.2| against the middle's 0.3
 
 
+def test_the_control_report_states_each_pairs_difference_against_its_standard_error():
+    def episode(rs, rs_to, guess, identified):
+        chamfers = {"rs": rs, "rs_to": rs_to, "rs_to_mpc_guess": guess, "rs_to_id": identified}
+        return {"methods": {m: {"chamfer": c} for m, c in chamfers.items()}}
+
+    # rs - rs_to: 0.02, 0.04, 0.03 (mean 0.03, standard error 0.0058); the guess - rs_to_id: +-0.01
+    episodes = [episode(0.12, 0.10, 0.2, 0.21), episode(0.14, 0.10, 0.2, 0.19), episode(0.13, 0.10, 0.2, 0.2)]
+    lines = control_report.paired_table(episodes)
+    assert len(lines) == 4  # pairs with a method not run are left out
+    assert lines[2] == "| rs - rs_to | 0.0300 | 0.0058 | 5.2 | beyond 2 standard errors |"
+    assert lines[3] == "| rs_to_mpc_guess - rs_to_id | 0.0000 | 0.0058 | 0.0 | within 2 standard errors |"
+    flipped = control_report.paired_table([episode(0.10, 0.12 + i / 100, 0, 0) for i in range(3)])
+    assert flipped[2].endswith("| reversed |")
+
+
+def test_the_control_report_tracks_the_estimate_after_each_part():
+    def record(errors, guess):
+        return {
+            "methods": {"rs_to_id": {"identification": {"creep": {"estimate_error": errors, "guess_error": guess}}}}
+        }
+
+    lines = control_report.identification_by_part([record([0.3, 0.1], 0.25), record([0.1, 0.1], 0.15)])
+    assert lines[0] == "| parameter | starting guess | after part 1 | after part 2 |"
+    assert lines[2] == "| creep | 0.200 | 0.200 | 0.100 |"
+
+
 def test_fresh_rollouts_for_batching_come_from_the_envs_sampler():
     rollouts = batched.fresh_rollouts("fluidfall", 2, 5)
     assert [r.num_frames for r in rollouts] == [5, 5]

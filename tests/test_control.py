@@ -9,6 +9,7 @@ import torch
 from omegaconf import OmegaConf
 from scipy.spatial import cKDTree
 
+from dpi import pretrained
 from dpi.control.methods import Planner, PlanSettings
 from dpi.control.plan_rollout import rollout_plans
 from dpi.control.scenes import GripControl, ShakeControl
@@ -187,21 +188,35 @@ def test_a_control_run_plans_every_method_on_a_tiny_model(simulated_data, tmp_pa
     )
     result = json.loads(printed.stdout.strip().splitlines()[-1])
     methods = result["methods"]
-    assert result["episodes"] == 1 and set(methods) == {"random", "rs", "rs_to", "rs_to_mpc", "rs_to_id"}
+    assert result["episodes"] == 1
+    assert set(methods) == {"random", "rs", "rs_to", "rs_to_mpc", "rs_to_mpc_guess", "rs_to_id"}
     for method, entry in methods.items():
         assert entry["chamfer"] > 0 and entry["sim_steps"] == 2 * 41 - 1
         assert (entry["model_steps"] > 0) == (method != "random")
     # the closed loop re-plans after the first grip: more model steps than planning once
     assert methods["rs_to_mpc"]["model_steps"] > methods["rs_to"]["model_steps"]
+    # the guess's closed loop plans exactly as rs_to_mpc does, without estimating
+    assert methods["rs_to_mpc_guess"]["model_steps"] == methods["rs_to_mpc"]["model_steps"]
     estimate = methods["rs_to_id"]["params"][0]
     # the plastic threshold is fixed (no grip is below it): neither randomised nor identified
     assert set(estimate["estimate"]) == set(estimate["truth"]) == {"cluster_stiffness", "cluster_plastic_creep"}
+    record = json.loads((run / "episodes.jsonl").read_text())
+    # an estimate after each of the two grips; the guess's error is the middle's distance to the truth
+    for name, (low, high) in env_of("ricegrip")["physical_params"].items():
+        errors = record["methods"]["rs_to_id"]["identification"][name]
+        assert len(errors["estimate_error"]) == 2 and all(0 <= e <= 1 for e in errors["estimate_error"])
+        assert errors["guess_error"] == pytest.approx(abs((low + high) / 2 - record["truth"][name]) / (high - low))
+        assert methods["rs_to_id"]["identification"][name] == errors  # one episode: its mean is itself
     assert (run / "episode_0.png").is_file()
-    assert json.loads((run / "episodes.jsonl").read_text())["methods"]["rs"]["chamfer"] == methods["rs"]["chamfer"]
+    assert record["methods"]["rs"]["chamfer"] == methods["rs"]["chamfer"]
     wrong = cli("dpi.control", "env=fluidshake", f"ckpt={ckpt}", f"hydra.run.dir={run}", check=False)
     assert wrong.returncode == 2 and "is a ricegrip checkpoint" in wrong.stderr
     nothing = cli("dpi.control", "env=fluidfall", f"ckpt={ckpt}", f"hydra.run.dir={run}", check=False)
     assert nothing.returncode == 2 and "env=fluidfall" in nothing.stderr
+    if "fluidshake" not in pretrained.names():  # without ckpt= the env's shipped checkpoint, named when missing
+        unshipped = cli("dpi.control", "env=fluidshake", f"hydra.run.dir={run}", check=False)
+        assert unshipped.returncode == 2 and "ckpt=pretrained:fluidshake" in unshipped.stderr
+        assert "pretrained:ricegrip" in unshipped.stderr
 
 
 def test_a_mesh_fills_with_the_asked_particles_inside_it_and_starts_a_grip_episode(tmp_path):

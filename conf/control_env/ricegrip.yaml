@@ -1,7 +1,8 @@
 # @package control
 # RiceGrip: `grips` consecutive grips (x, z, yaw, gap) of a fresh cuboid; MPC re-plans after every
-# `replan_every` grips; rs_to_id starts from the middle of the physical parameters' ranges.
-methods: [random, rs, rs_to, rs_to_mpc, rs_to_id]
+# `replan_every` grips; rs_to_mpc_guess plans with the middle of the physical parameters' ranges
+# throughout, rs_to_id starts there.
+methods: [random, rs, rs_to, rs_to_mpc, rs_to_mpc_guess, rs_to_id]
 grips: 3
 iterations: 20               # RMSprop steps per (re-)plan (the paper: 20)
 replan_every: 1

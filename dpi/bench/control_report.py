@@ -1,6 +1,7 @@
 """The control results as docs: per env and method the Chamfer distance to the target (mean and std
-over episodes), planning seconds per executed step, model and simulator steps; rs_to_id's estimates
-against the truth; a picture of an episode; and random shooting's 20 candidates rolled out as one
+over episodes), planning seconds per executed step, model and simulator steps; the paired differences
+between methods on the same episodes, with their standard errors; rs_to_id's estimates against the
+truth, after each executed part; a picture of an episode; and random shooting's 20 candidates rolled out as one
 batch against one after another, in one process. Runs of one env (split by control.first_episode)
 are pooled.
 """
@@ -36,7 +37,7 @@ def read_runs(runs: list[Path]) -> dict[str, dict]:
         entry["episodes"] += [json.loads(line) for line in (run / "episodes.jsonl").read_text().splitlines()]
         # the checkpoint's path is the user's own: name what it is instead
         kept = [
-            "ckpt=<run>/checkpoints/best.ckpt" if o.startswith("ckpt=") else o
+            "ckpt=<run>/checkpoints/best.ckpt" if o.startswith("ckpt=") and "pretrained:" not in o else o
             for o in overrides
             if not o.startswith(("paths.", "hydra."))
         ]
@@ -59,6 +60,54 @@ def method_table(episodes: list[dict]) -> list[str]:
             f"{np.mean([r['plan_seconds_per_step'] for r in runs]):.2f} | "
             f"{np.mean([r['model_steps'] for r in runs]):.0f} | {np.mean([r['sim_steps'] for r in runs]):.0f} |"
         )
+    return lines
+
+
+# (worse, better) in the paper's order; each difference is taken on the same episodes
+PAIRS = (
+    ("random", "rs"),
+    ("rs", "rs_to"),
+    ("rs_to", "rs_to_mpc"),
+    ("rs_to_mpc_guess", "rs_to_id"),
+    ("rs_to_id", "rs_to_mpc"),
+)
+
+
+def paired_table(episodes: list[dict]) -> list[str]:
+    """Per pair of methods both run: the mean of (first - second) Chamfer distance over the episodes,
+    its standard error, and whether the first is worse beyond two standard errors."""
+    methods = episodes[0]["methods"]
+    lines = [
+        "| first - second | mean difference | standard error | mean / standard error | order |",
+        "| --- | ---: | ---: | ---: | --- |",
+    ]
+    for first, second in PAIRS:
+        if first not in methods or second not in methods:
+            continue
+        diff = np.array([e["methods"][first]["chamfer"] - e["methods"][second]["chamfer"] for e in episodes])
+        error = diff.std(ddof=1) / np.sqrt(len(diff)) if len(diff) > 1 else float("nan")
+        ratio = diff.mean() / error if error > 0 else float("nan")
+        if not np.isfinite(ratio):
+            order = "no spread to judge by"
+        elif ratio >= 2:
+            order = "beyond 2 standard errors"
+        else:
+            order = "reversed" if ratio <= -2 else "within 2 standard errors"
+        lines.append(f"| {first} - {second} | {diff.mean():.4f} | {error:.4f} | {ratio:.1f} | {order} |")
+    return lines
+
+
+def identification_by_part(episodes: list[dict]) -> list[str]:
+    """Per parameter: the estimate's mean error after each executed part and the starting guess's, as
+    fractions of the range (the `identification` of rs_to_id's records)."""
+    records = [e["methods"]["rs_to_id"]["identification"] for e in episodes]
+    parts = len(next(iter(records[0].values()))["estimate_error"])
+    header = " | ".join(f"after part {p + 1}" for p in range(parts))
+    lines = [f"| parameter | starting guess | {header} |", "| --- | ---: |" + " ---: |" * parts]
+    for name in records[0]:
+        errors = np.mean([r[name]["estimate_error"] for r in records], axis=0)
+        guess = np.mean([r[name]["guess_error"] for r in records])
+        lines.append(f"| {name} | {guess:.3f} | " + " | ".join(f"{x:.3f}" for x in errors) + " |")
     return lines
 
 
@@ -108,7 +157,15 @@ def method_sections(runs: list[Path], figures: Path | None, section: str) -> lis
         episodes = entry["episodes"]
         body += [f"### {env}: {len(episodes)} episodes", "", *[f"- `{c}`" for c in entry["commands"]], ""]
         body += method_table(episodes) + [""]
-        if "rs_to_id" in episodes[0]["methods"]:
+        body += ["Paired differences of the Chamfer distance over the same episodes:", ""]
+        body += paired_table(episodes) + [""]
+        if all("identification" in e["methods"].get("rs_to_id", {}) for e in episodes):
+            body += [
+                "rs_to_id's estimates after each executed part (mean error over episodes, fractions of the range):",
+                "",
+            ]
+            body += identification_by_part(episodes) + [""]
+        elif "rs_to_id" in episodes[0]["methods"]:
             cfg = OmegaConf.load(entry["dirs"][0] / ".hydra" / "config.yaml")
             ranges = {name: tuple(bounds) for name, bounds in cfg.env.physical_params.items()}
             body += ["rs_to_id's parameter estimates (mean absolute error over episodes, fractions of the range):", ""]

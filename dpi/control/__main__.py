@@ -1,9 +1,10 @@
-"""python -m dpi.control env=<fluidshake|ricegrip> ckpt=<.ckpt> [control.episodes=N] [control.methods=[...]]
+"""python -m dpi.control env=<fluidshake|ricegrip> [ckpt=<.ckpt>] [control.episodes=N] [control.methods=[...]]
 
 Each episode draws a start and a target (the start under a random plan, in the simulator), then every
-method plans with the checkpoint's model and executes in the simulator; the score is the Chamfer
-distance of the result to the target. Writes `episodes.jsonl` and `episode_<k>.png` into the run
-dir and prints the summary as the last line.
+method plans with the checkpoint's model (by default the env's shipped one, `pretrained:<env>`) and
+executes in the simulator; the score is the Chamfer distance of the result to the target. rs_to_id's
+record adds, per parameter, its estimate's error after each executed part and the starting guess's.
+Writes `episodes.jsonl` and `episode_<k>.png` into the run dir and prints the summary as the last line.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from dpi.control.methods import Planner, PlanSettings, check_methods
+from dpi.control.methods import Planner, PlanSettings, check_methods, identification
 from dpi.control.scenes import control_for
 from dpi.entry import finish, json_safe, output_dir, setup_process
 from dpi.errors import UserError, exit_on_user_error
@@ -78,6 +79,11 @@ def control(cfg: DictConfig) -> dict:
                     "seconds": time.perf_counter() - began,
                     **({"estimate": outcome.params} if outcome.params else {}),
                 }
+                if outcome.estimates:
+                    ranges = planner.simulator.scene.physical_params
+                    record["methods"][method]["identification"] = identification(
+                        outcome.estimates, record["truth"], ranges
+                    )
                 per_method[method].append(record["methods"][method])
                 results[method] = (outcome.result, outcome.chamfer)
                 bar.update()
@@ -105,8 +111,20 @@ def summary(env: str, episodes: int, per_method: dict[str, list], truths: list[d
         }
         if method == "rs_to_id":
             entry["params"] = [{"estimate": r["estimate"], "truth": t} for r, t in zip(runs, truths)]
+            entry["identification"] = mean_identification([r["identification"] for r in runs])
         out["methods"][method] = entry
     return out
+
+
+def mean_identification(per_episode: list[dict]) -> dict:
+    """The episodes' identification errors (`methods.identification`) averaged, part by part."""
+    return {
+        name: {
+            "estimate_error": np.mean([e[name]["estimate_error"] for e in per_episode], axis=0).tolist(),
+            "guess_error": float(np.mean([e[name]["guess_error"] for e in per_episode])),
+        }
+        for name in per_episode[0]
+    }
 
 
 @hydra.main(config_path="pkg://dpi.conf", config_name="control", version_base="1.3")

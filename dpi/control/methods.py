@@ -5,9 +5,12 @@
 - `rs_to`: then trajectory optimisation: RMSprop on the plan through the model.
 - `rs_to_mpc`: execute the plan up to the next re-planning point in the simulator, observe, optimise
   the rest of the plan from there (warm-started), to the end.
-- `rs_to_id`: `rs_to_mpc` with the physical parameters unknown: they start in the middle of their
-  range and are re-estimated after each executed part, by gradient descent on the model's one-step
-  prediction error over the steps the simulator executed (from the simulator's states, as in training).
+- `rs_to_mpc_guess`: `rs_to_mpc` planned with the starting guess of the physical parameters (the middle
+  of their range) throughout: the baseline identification must beat.
+- `rs_to_id`: `rs_to_mpc` with the physical parameters unknown: they start at that guess and are
+  re-estimated after each executed part, by gradient descent on the model's one-step prediction error
+  over the steps the simulator executed (from the simulator's states, as in training). After the last
+  part they are estimated once more, for the record only (no plan uses it).
 
 The score is the Chamfer distance between what the simulator made of the plan and the target.
 """
@@ -28,15 +31,30 @@ from dpi.metrics import chamfer_distance
 from dpi.simulator import LearnedSimulator
 from dpi.state import read_states
 
-METHODS = ("random", "rs", "rs_to", "rs_to_mpc", "rs_to_id")
+METHODS = ("random", "rs", "rs_to", "rs_to_mpc", "rs_to_mpc_guess", "rs_to_id")
+GUESSED = ("rs_to_mpc_guess", "rs_to_id")  # methods that start from the guess, not the true parameters
 
 
 def check_methods(methods: list[str], control) -> None:
     """Raise ConfigError unless `methods` are some of METHODS that the scene's control can run."""
     if not methods or any(m not in METHODS for m in methods):
         raise ConfigError(f"control.methods: expected some of {', '.join(METHODS)}, got {methods}")
-    if "rs_to_id" in methods and not control.physical_params:
-        raise ConfigError(f"control.methods: rs_to_id needs physical parameters; {control.name} has none")
+    guessed = [m for m in methods if m in GUESSED]
+    if guessed and not control.physical_params:
+        raise ConfigError(f"control.methods: {', '.join(guessed)} need physical parameters; {control.name} has none")
+
+
+def identification(estimates: list[dict[str, float]], truth: dict[str, float], ranges) -> dict[str, dict]:
+    """Per parameter, how far each estimate (one per executed part) and the starting guess (the middle of
+    the range) are from the truth, in fractions of the range. `ranges`: (name, low, high) triples."""
+    out = {}
+    for name, low, high in ranges:
+        span = high - low
+        out[name] = {
+            "estimate_error": [abs(e[name] - truth[name]) / span for e in estimates],
+            "guess_error": abs((low + high) / 2 - truth[name]) / span,
+        }
+    return out
 
 
 @dataclass
@@ -59,7 +77,8 @@ class Outcome:
     plan_seconds: float
     model_steps: int  # candidate-steps through the model (forward passes of one candidate's graph)
     sim_steps: int
-    params: dict[str, float] = field(default_factory=dict)  # rs_to_id: the final estimate
+    params: dict[str, float] = field(default_factory=dict)  # rs_to_id: the estimate its last plan used
+    estimates: list[dict[str, float]] = field(default_factory=list)  # rs_to_id: the estimate after each part
     predicted: float | None = None  # the Chamfer distance the model predicted (at the last plan); random: none
 
 
@@ -222,12 +241,14 @@ class Planner:
         structure = self.structure(episode)
         target_t = torch.from_numpy(target).float()
         params = self.true_params(episode)
-        if method == "rs_to_id":
+        if method in GUESSED:
             params = torch.full_like(params, 0.5)  # unknown: the middle of their range
         stage = {"random": "random", "rs": "rs"}.get(method, "rs_to")
         plan, planning, self.model_steps, predicted = self._open_loop(stage, episode, structure, seed, params, target_t)
-        if method in ("rs_to_mpc", "rs_to_id"):
-            seconds, params, last = self._closed_loop(episode, structure, plan, params, target_t, method == "rs_to_id")
+        estimates = []
+        if method.startswith("rs_to_"):
+            identify = method == "rs_to_id"
+            seconds, params, last, estimates = self._closed_loop(episode, structure, plan, params, target_t, identify)
             planning += seconds
             predicted = last if last is not None else predicted
         else:
@@ -236,7 +257,8 @@ class Planner:
         chamfer = float(chamfer_distance(torch.from_numpy(result), target_t))
         estimate = self._named(params) if method == "rs_to_id" else {}
         sim_steps = episode.sim_steps - steps_before
-        return Outcome(result, chamfer, planning / max(sim_steps, 1), self.model_steps, sim_steps, estimate, predicted)
+        seconds_per_step = planning / max(sim_steps, 1)
+        return Outcome(result, chamfer, seconds_per_step, self.model_steps, sim_steps, estimate, estimates, predicted)
 
     def _open_loop(self, stage, episode, structure, seed, params, target) -> tuple:
         """The plan made before anything is executed: a sample (`random`), random shooting (`rs`), then
@@ -263,19 +285,25 @@ class Planner:
 
     def _closed_loop(self, episode, structure, plan, params, target, identify: bool) -> tuple:
         """Algorithm 1 from the first plan: execute to the next re-planning point, observe, (estimate
-        the parameters,) re-optimise the rest of the plan. -> seconds spent planning, the parameters,
-        the distance predicted at the last re-plan."""
-        seconds, since, predicted = 0.0, episode.frame + episode.start_frame, None
+        the parameters,) re-optimise the rest of the plan. -> seconds spent planning, the parameters the
+        last plan used, the distance predicted at the last re-plan, and with `identify` the estimate after
+        each executed part (the last one made after the plan has run out: reported, not counted as planning)."""
+        seconds, since, predicted, estimates = 0.0, episode.frame + episode.start_frame, None, []
         for point in self.control.replan_points(self.settings.replan_every):
             plan = self.control.execute_steps(episode, plan, point - episode.frame)
             began = time.perf_counter()
             if identify:
                 params = self.estimate(episode, structure, params, since=since)
+                estimates.append(self._named(params))
             since = episode.frame + episode.start_frame
             plan, predicted = self.optimise(episode, structure, plan, params, target)
             seconds += time.perf_counter() - began
         self.control.execute_steps(episode, plan, self.control.steps_left(episode))
-        return seconds, params, predicted
+        if identify:
+            planned_steps = self.model_steps
+            estimates.append(self._named(self.estimate(episode, structure, params, since=since)))
+            self.model_steps = planned_steps
+        return seconds, params, predicted, estimates
 
     def _named(self, params: torch.Tensor) -> dict[str, float]:
         out = {}
