@@ -5,8 +5,8 @@
                                       [--reference <dir with data_<Env>>] [--data <dir>] [--threads 1]
                                       [--parts ...]
 
-- `--typed`: finished `dpi.train` runs of the envs as typed (with their constant-velocity runs):
-  the `typed` table of docs/results.md (benchmarks/collect_runs.py), the long-rollout and larger-scene
+- `--typed`: finished `dpi.train` runs of the envs as typed over seeds (with their constant-velocity runs):
+  the `typed` table of docs/results.md (benchmarks/collect_runs.py --seeds), the long-rollout and larger-scene
   benchmark of their learned checkpoints (docs/hard_cases.md, benchmarks/hard_cases.py), and one
   rollout video per env (docs/figures/render/<env>.gif, dpi.render; the `render` section of
   docs/results.md);

@@ -18,3 +18,4 @@ neighbor_backend: grid
 device: cpu                  # where the model and its graphs run (cpu, cuda, cuda:1, ...)
 threads: 1
 precision: null              # float32 or bf16 (the propagation stages under bfloat16 autocast); null: the checkpoint's own
+contain: null                # true / false: predictions kept inside the container (model.contain); null: the checkpoint's own

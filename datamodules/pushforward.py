@@ -18,35 +18,46 @@ import multiprocessing
 
 import torch
 
+from dpi.errors import ConfigError
 from dpi.graph.data import ParticleGraph
 from dpi.simulator import LearnedSimulator
 from dpi.state import FrameState, shape_state
 
 LAG = 2  # optimiser steps; at 1 the worker waits on training (RiceGrip's recipe: 5.5 against 6.2 steps/s)
-TARGETS = ("position", "step")
 
 
-def stepped_target(pushed: FrameState, now: FrameState, after: FrameState) -> FrameState:
-    """The true state at t + 1 moved by where the pushed state at t stands from the true one: the truth's
-    step from t to t + 1, taken from the pushed state (rest positions too)."""
+def check_pull(pull: float) -> float:
+    if not isinstance(pull, (int, float)) or not 0.0 <= pull <= 1.0:
+        raise ConfigError(f"task.pushforward_pull: expected a fraction in [0, 1], got {pull!r}")
+    return float(pull)
+
+
+def pulled_target(pushed: FrameState, now: FrameState, after: FrameState, pull: float) -> FrameState:
+    """The truth's step from t to t + 1 taken from the pushed state at t, plus the fraction `pull` of
+    the way back from the pushed state to the true one (rest positions too): 1 is the true state at
+    t + 1, 0 the truth's step alone."""
+
+    def target(pushed_x: torch.Tensor, now_x: torch.Tensor, after_x: torch.Tensor) -> torch.Tensor:
+        return pushed_x + (after_x - now_x) + pull * (now_x - pushed_x)
+
     rest = None
     if after.rest_positions is not None:
-        rest = pushed.rest_positions + (after.rest_positions - now.rest_positions)
+        rest = target(pushed.rest_positions, now.rest_positions, after.rest_positions)
     return dataclasses.replace(
-        after, positions=pushed.positions + (after.positions - now.positions), rest_positions=rest
+        after, positions=target(pushed.positions, now.positions, after.positions), rest_positions=rest
     )
 
 
 @torch.no_grad()
 def pushed_forward(
-    simulator: LearnedSimulator, dataset, samples: list[tuple[int, int]], steps: list[int], target: str = "position"
+    simulator: LearnedSimulator, dataset, samples: list[tuple[int, int]], steps: list[int], pull: float = 1.0
 ):
     """The samples (rollout r, frame t) of `dataset` (a RolloutSamples) as one batch, each built from
     the simulator's prediction of frame t made in its `steps` steps from the true frame t - steps (or
-    from the first frame a sample can start from). `target`: "position", the true frame t + 1 (the
-    model learns to pull each particle back to its true place); "step", the truth's step from t to
-    t + 1 taken from the predicted frame t (a fluid's particles are interchangeable: where one of them
-    drifted to is not in the graph, so pulling it back cannot be learnt)."""
+    from the first frame a sample can start from), trained towards `pulled_target`. `pull` 1: the true
+    frame t + 1 (the model learns to pull each particle back to its true place in one step); 0: the
+    truth's step from t to t + 1 taken from the predicted frame t (a fluid's particles are
+    interchangeable: where one of them drifted to is not in the graph); between, a part of the way back."""
     history, dt = dataset.history, simulator.scene.dt
     starts = [max(t - k, history) for (_, t), k in zip(samples, steps)]
     statics = [dataset.static(r) for r, _ in samples]
@@ -63,10 +74,10 @@ def pushed_forward(
         [t - start for (_, t), start in zip(samples, starts)],
         shapes_at,
     )
-    if target == "position":
+    if pull == 1.0:
         return dataset.batch_of(samples, states)
     pairs = [dataset.states(r, t) for r, t in samples]
-    targets = [stepped_target(pushed, now, after) for pushed, (now, after) in zip(states, pairs)]
+    targets = [pulled_target(pushed, now, after, pull) for pushed, (now, after) in zip(states, pairs)]
     return dataset.batch_of(samples, states, targets=targets)
 
 
@@ -143,10 +154,8 @@ class Pushforward:
     position - LAG. Training reports each epoch's start and each batch it trained (the batch carries
     its `epoch` and `position`), which publishes the weights the next batch starts with, and its end."""
 
-    def __init__(
-        self, model: torch.nn.Module, dataset, max_steps: int, seed: int, in_workers: bool, target: str = "position"
-    ):
-        self.target = target
+    def __init__(self, model: torch.nn.Module, dataset, max_steps: int, seed: int, in_workers: bool, pull: float = 1.0):
+        self.pull = check_pull(pull)
         self.model = copy.deepcopy(model).requires_grad_(False)
         self.simulator = LearnedSimulator(self.model, dataset.builder)
         self.snapshots = WeightSnapshots(model)
@@ -157,7 +166,7 @@ class Pushforward:
         self.snapshots.load_into(self.model, epoch, max(position - LAG, 0), wait=self.in_workers)
         draws = torch.Generator().manual_seed(hash((self.seed, epoch, position)))
         steps = torch.randint(0, self.max_steps + 1, (len(items),), generator=draws).tolist()
-        batch = pushed_forward(self.simulator, self.dataset, [(r, t) for _, _, r, t in items], steps, self.target)
+        batch = pushed_forward(self.simulator, self.dataset, [(r, t) for _, _, r, t in items], steps, self.pull)
         batch.epoch, batch.position = epoch, position
         return batch
 

@@ -244,12 +244,12 @@ class RolloutDataModule(pl.LightningDataModule):
             generator=torch.Generator().manual_seed(self.seed),
         )
 
-    def push_forward(self, model: torch.nn.Module, max_steps: int, target: str = "position") -> Pushforward:
+    def push_forward(self, model: torch.nn.Module, max_steps: int, pull: float = 1.0) -> Pushforward:
         """Train batches from now on are pushed forward by up to `max_steps` steps of (a copy of) the CPU
         model `model`, in the loader (its workers where `num_workers` > 0); training publishes its
-        weights to the returned Pushforward's snapshots (datamodules/pushforward.py); `target` as there."""
+        weights to the returned Pushforward's snapshots (datamodules/pushforward.py); `pull` as there."""
         train = self.datasets["train"]
-        self.pushforward = Pushforward(model, train, max_steps, self.seed, self.num_workers > 0, target)
+        self.pushforward = Pushforward(model, train, max_steps, self.seed, self.num_workers > 0, pull)
         return self.pushforward
 
     def train_dataloader(self) -> DataLoader:

@@ -28,7 +28,8 @@ class SceneObject:
 class Scene:
     """What an env is made of. Distances in metres, time in seconds.
 
-    `boundary_lower[d]` / `boundary_upper[d]` is the static container face on axis d, or None if open.
+    `boundary_lower[d]` / `boundary_upper[d]` is the static container face on axis d, or None if open;
+    `container`: the kinematic shapes are the walls of a box that holds the particles (FluidShake's).
     """
 
     name: str
@@ -43,6 +44,7 @@ class Scene:
     boundary_lower: tuple[float | None, float | None, float | None]
     boundary_upper: tuple[float | None, float | None, float | None]
     physical_params: tuple[tuple[str, float, float], ...] = ()  # (name, low, high), per rollout
+    container: bool = False
 
     @property
     def materials(self) -> frozenset[Material]:
@@ -77,6 +79,7 @@ class Scene:
             boundary_lower=_faces(boundary, "lower"),
             boundary_upper=_faces(boundary, "upper"),
             physical_params=_params(env.get("physical_params") or {}),
+            container=bool(env.get("container", False)),
         )
         if scene.shapes and scene.contact_radius <= 0:
             raise ConfigError("env.contact_radius: expected > 0 when env.shapes is not empty")

@@ -2,7 +2,8 @@
 `LearnedSimulator`).
 
 It owns the model (the learned core: features, propagation, motion predictors), the graph builder, the
-normalisation of the targets and its inverse, and the integration p_t+1 = p_t + v_t+1 dt. Training
+normalisation of the targets and its inverse, the integration p_t+1 = p_t + v_t+1 dt, and, for a model
+that asks for it (`contain`), the container: predicted particles moved back out of its walls. Training
 (its targets), rollouts, evaluation, pushforward, control's candidates, videos and timing all step
 through it; nothing else integrates, and only the datamodule (whose loader workers build training
 batches) builds graphs beside it.
@@ -27,6 +28,7 @@ from dpi.graph.batched import StructureBatch, build_batch
 from dpi.graph.builder import GraphBuilder, RolloutStructure
 from dpi.graph.data import NodeType, ParticleGraph
 from dpi.graph.neighbors import DEFAULT_BACKEND
+from dpi.graph.shapes import contained
 from dpi.io.rollouts import Rollout
 from dpi.state import FrameState, advance, read_states, shape_state
 
@@ -79,6 +81,13 @@ class LearnedSimulator:
         self.scene = model.scene
         settings = getattr(model, "graph_settings", {})  # what the model needs built (DPINet.graph_settings)
         self.builder = builder or GraphBuilder(model.scene, neighbor_backend, seed=seed, **settings)
+        self.contain = bool(getattr(model, "contain", False))
+        faces = [
+            [np.nan if f is None else f for f in side]
+            for side in (self.scene.boundary_lower, self.scene.boundary_upper)
+        ]
+        lower, upper = torch.tensor(faces, dtype=torch.float64)
+        self.faces = (lower.nan_to_num(nan=-np.inf), upper.nan_to_num(nan=np.inf))
 
     @property
     def normalizer(self):
@@ -141,6 +150,18 @@ class LearnedSimulator:
         rest = graph.rest_pos[particles] + norm.denormalize("rest_velocity", velocity[:, :3]) * dt
         return actual.to(**back), rest.to(**back)
 
+    def contained(self, positions: torch.Tensor, shapes: FrameState, structure: RolloutStructure) -> torch.Tensor:
+        """Predicted positions at t + 1 kept inside the container at t + 1 (`dpi.graph.shapes.contained`):
+        its walls where the env's shapes make one (`env.container`), and the static faces; unchanged
+        unless the model asks for it. Shapes: (N, 3) -> (N, 3)."""
+        if not self.contain:
+            return positions
+        lower, upper = (f.to(positions) for f in self.faces)
+        walls = (shapes.shape_positions, shapes.shape_quats, structure.half_extents)
+        if not self.scene.container:
+            walls = tuple(w[:0] for w in walls)
+        return contained(positions, *(w.to(positions) for w in walls), lower, upper)
+
     def step(
         self,
         structures: StructureBatch,
@@ -178,7 +199,7 @@ class LearnedSimulator:
         """The states of K rollouts after `steps[c]` steps of rollout c, all that are still running
         stepped in one batch; the model's own predictions feed the next step. `shapes_at(c, k)`: the
         kinematic shapes of rollout c after its k-th step (they follow a script or the truth).
-        `on_step(k, rollouts, predictions)` sees each step's predictions. Where `stop_diverged`, a
+        `on_step(k, rollouts, predictions)` sees each step's predictions (`contained`). Where `stop_diverged`, a
         rollout whose prediction is not finite stops there (its state stays the last finite one, and
         `on_step` still sees that prediction). Shapes: params (K, P)."""
         states = list(states)
@@ -192,13 +213,16 @@ class LearnedSimulator:
                 together = (active, StructureBatch.of([structures[c] for c in active]))
             chosen = params if len(active) == len(states) else params[active]
             predictions = self.step(together[1], [states[c] for c in active], chosen, timer)
-            for c, (actual, rest) in zip(active, predictions):
+            for i, (c, (actual, rest)) in enumerate(zip(active, predictions)):
                 if stop_diverged and not bool(torch.isfinite(actual).all()):
                     stopped[c] = True
                     if timer is not None:
                         timer.steps -= 1  # a diverged step is not counted
                     continue
-                states[c] = advance(states[c], actual, rest, shapes_at(c, k + 1), self.scene.dt)
+                shapes = shapes_at(c, k + 1)
+                actual = self.contained(actual, shapes, structures[c])
+                predictions[i] = (actual, rest)
+                states[c] = advance(states[c], actual, rest, shapes, self.scene.dt)
             if on_step is not None:
                 on_step(k, active, predictions)
         return states

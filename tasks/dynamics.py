@@ -9,7 +9,7 @@ import lightning.pytorch as pl
 import torch
 from torch_geometric.utils import scatter
 
-from datamodules.pushforward import TARGETS, Pushforward, pushed_forward
+from datamodules.pushforward import Pushforward, check_pull, pushed_forward
 from dpi.errors import ConfigError
 from dpi.evaluation import evaluate_split
 from dpi.graph.data import NodeType, ParticleGraph, RelationType
@@ -73,8 +73,9 @@ class DynamicsTask(pl.LightningModule):
     pushforward trick, Brandstetter et al. 2022): it learns to correct the errors it makes itself, as
     a rollout needs. On one CPU process the train loader takes these steps (in its workers, beside
     training) with the weights of two optimiser steps before; elsewhere (GPU, DDP) the training step
-    takes them with the current weights (datamodules/pushforward.py). `pushforward_target` says what
-    a pushed sample is trained towards (`pushed_forward`).
+    takes them with the current weights (datamodules/pushforward.py). `pushforward_pull` says what
+    a pushed sample is trained towards: the fraction of its drift from the truth taken back in one step
+    (`pulled_target`).
 
     `position_noise` (m) jitters the positions at t alone (`add_position_noise`); `lr_warmup_steps`
     ramps the rate up linearly over the first optimiser steps, under either schedule.
@@ -93,7 +94,7 @@ class DynamicsTask(pl.LightningModule):
         velocity_noise: float = 0.0,
         rollouts_per_validation: int = 1,
         pushforward: int = 0,
-        pushforward_target: str = "position",
+        pushforward_pull: float = 1.0,
         position_noise: float = 0.0,
         lr_warmup_steps: int = 0,
         scene: Scene | None = None,
@@ -101,10 +102,7 @@ class DynamicsTask(pl.LightningModule):
         super().__init__()
         if lr_schedule not in LR_SCHEDULES:
             raise ConfigError(f"task.lr_schedule: expected one of {', '.join(LR_SCHEDULES)}, got {lr_schedule!r}")
-        if pushforward_target not in TARGETS:
-            raise ConfigError(
-                f"task.pushforward_target: expected one of {', '.join(TARGETS)}, got {pushforward_target!r}"
-            )
+        check_pull(pushforward_pull)
         self.save_hyperparameters(ignore=["scene"])
         self.scene = scene if scene is not None else Scene.for_model(env, model)
         self.model = build_model(model, self.scene, stats, velocity_noise)
@@ -137,8 +135,8 @@ class DynamicsTask(pl.LightningModule):
         one_cpu_process = self.trainer.strategy.root_device.type == "cpu" and self.trainer.world_size == 1
         self.loader_pushforward = None
         if self.hparams.pushforward > 0 and one_cpu_process and hasattr(datamodule, "push_forward"):
-            pushforward, target = self.hparams.pushforward, self.hparams.pushforward_target
-            self.loader_pushforward = datamodule.push_forward(self.model, pushforward, target)
+            pushforward, pull = self.hparams.pushforward, self.hparams.pushforward_pull
+            self.loader_pushforward = datamodule.push_forward(self.model, pushforward, pull)
 
     def on_train_start(self) -> None:  # also where a run resumed mid-epoch starts
         self._report_epoch_start()
@@ -167,8 +165,8 @@ class DynamicsTask(pl.LightningModule):
             steps = torch.randint(0, self.hparams.pushforward + 1, (batch.num_graphs,)).tolist()
             samples = list(zip(batch.rollout.tolist(), batch.frame.tolist()))
             dataset = self.trainer.datamodule.datasets["train"]
-            target = self.hparams.pushforward_target
-            batch = pushed_forward(self.simulator, dataset, samples, steps, target).to(self.device)
+            pull = self.hparams.pushforward_pull
+            batch = pushed_forward(self.simulator, dataset, samples, steps, pull).to(self.device)
         if self.hparams.velocity_noise > 0:
             batch = add_input_noise(batch, self.hparams.velocity_noise, self.scene.dt)
         if self.hparams.position_noise > 0:

@@ -21,7 +21,7 @@ from dpi.bench import (
     training,
 )
 from dpi.bench.markdown import table
-from dpi.bench.runs_table import against_constant_velocity
+from dpi.bench.runs_table import against_constant_velocity, seed_rows
 from dpi.experiments.tables import DIVERGED
 from dpi.io.rollouts import RolloutFile
 from dpi.model.flops import MatrixProduct
@@ -194,6 +194,28 @@ def test_each_run_is_set_against_constant_velocity_of_its_own_seed_else_the_envs
     against_constant_velocity(rows, metrics)
     assert rows[2]["constant velocity / this (valid, FleX)"] == "2.0x, 2.0x"  # seed 1's own
     assert rows[3]["constant velocity / this (valid, FleX)"] == "4.0x"  # no seed 2: the env's first; FleX diverged
+
+
+def test_runs_of_one_command_over_seeds_are_one_row_against_constant_velocity_of_each_seed():
+    def run(model, seed, valid, flex):
+        return {"env": "boxbath", "model": model, "seed": seed, "train_steps": 10, "train_seconds": 60 * seed + 60,
+                "rollout_mse": valid, "flex/rollout_mse": flex}  # fmt: skip
+
+    metrics = [run("dpi", 0, 1.0, 2.0), run("dpi", 1, 3.0, 4.0)] + [
+        run("constant_velocity", s, 4.0, 8.0) for s in (0, 1)
+    ]
+    commands = ["python -m dpi.train env=boxbath", "python -m dpi.train env=boxbath seed=1"]
+    commands += [f"python -m dpi.train env=boxbath seed={s} model=constant_velocity" for s in (0, 1)]
+    rows, made = seed_rows(commands, metrics)
+    assert made == [
+        ("python -m dpi.train env=boxbath seed=<k>", [0, 1]),
+        ("python -m dpi.train env=boxbath model=constant_velocity seed=<k>", [0, 1]),
+    ]
+    assert rows[0]["seeds"] == 2 and rows[0]["training minutes"] == 1.5
+    assert rows[0]["valid rollout MSE"] == "2 ± 1" and rows[0]["FleX rollout MSE"] == "3 ± 1"
+    assert rows[0]["constant velocity / this (valid)"] == "1.3-4.0x"  # 4/3 and 4/1: each against its seed's
+    assert rows[0]["constant velocity / this (FleX)"] == "2.0-4.0x" and rows[0]["worst / best seed (FleX)"] == "2.00x"
+    assert rows[1]["constant velocity / this (FleX)"] == "" and rows[1]["worst / best seed (FleX)"] == "1.00x"
 
 
 def test_stability_judges_the_validations_after_the_first_quarter(tmp_path):

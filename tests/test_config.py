@@ -38,7 +38,9 @@ def test_the_env_picks_its_cpu_recipe_and_the_paper_preset_drops_it(tmp_path):
     assert typed.model.layer_norm  # RiceGrip's recipe; the paper's architecture has none
     named = compose_config("train", ["experiment=cpu_fluidshake"], tmp_path)
     assert named.env.name == "fluidshake" and named.task.velocity_noise == 0.05
-    assert named.trainer.max_steps == 6000  # the fluidshake recipe, not the default env's
+    assert named.trainer.max_steps == 3000  # the fluidshake recipe, not the default env's
+    assert named.model.contain and named.task.pushforward_pull == 0.2 and "ema" in named.callbacks
+    assert 0 < named.trainer.val_check_interval < 1  # a fraction of an epoch: a short run validates too
     assert compose_config("train", ["env=fluidfall"], tmp_path).bootstrap_rollouts == 200
     paper = compose_config("train", ["experiment=paper_ricegrip"], tmp_path)
     assert paper.model.particle_hidden == 200 and paper.model.relation_hidden == 300
@@ -46,6 +48,8 @@ def test_the_env_picks_its_cpu_recipe_and_the_paper_preset_drops_it(tmp_path):
     boxbath = compose_config("train", ["env=boxbath"], tmp_path)
     assert boxbath.model.layer_norm and "EMAWeightAveraging" in boxbath.callbacks.ema._target_
     assert "ema" not in compose_config("train", ["experiment=paper_boxbath"], tmp_path).callbacks
+    paper_shake = compose_config("train", ["experiment=paper_fluidshake"], tmp_path)
+    assert not paper_shake.model.contain and paper_shake.task.pushforward_pull == 1.0
     assert paper.task.velocity_noise == 0.0 and paper.task.pushforward == 0 and paper.task.lr == 1e-4
     assert paper.trainer.get("max_steps", -1) == -1 and paper.trainer.max_epochs == 19
     assert compose_config("train", ["env=ricegrip", "task.velocity_noise=0.05"], tmp_path).task.velocity_noise == 0.05
@@ -156,6 +160,7 @@ def test_trainer_choices_compose(trainer, tmp_path):
 
 def test_callbacks_and_debug_compose(tmp_path):
     cfg = compose_config("train", ["debug=fast", "callbacks=none"], tmp_path)
-    assert cfg.trainer.limit_train_batches == 3 and not cfg.get("callbacks")
+    assert cfg.trainer.limit_train_batches == 3 and list(cfg.get("callbacks")) == ["ema"]  # the recipe's average
+    assert not compose_config("train", ["callbacks=none", "~callbacks.ema"], tmp_path).get("callbacks")
     callbacks = compose_config("train", [], tmp_path).callbacks
     assert callbacks.model_checkpoint.dirpath == str(tmp_path / "run" / "checkpoints")

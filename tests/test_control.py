@@ -19,7 +19,7 @@ from dpi.sim.mesh import fill_mesh
 from dpi.sim.scenes import SCENES
 from dpi.simulator import LearnedSimulator
 from dpi.state import read_states
-from tests.helpers import env_of, tiny_model
+from tests.helpers import compose_config, env_of, tiny_model
 from tests.test_experiments import TINY_SWEEP, cli
 
 
@@ -213,10 +213,9 @@ def test_a_control_run_plans_every_method_on_a_tiny_model(simulated_data, tmp_pa
     assert wrong.returncode == 2 and "is a ricegrip checkpoint" in wrong.stderr
     nothing = cli("dpi.control", "env=fluidfall", f"ckpt={ckpt}", f"hydra.run.dir={run}", check=False)
     assert nothing.returncode == 2 and "env=fluidfall" in nothing.stderr
-    if "fluidshake" not in pretrained.names():  # without ckpt= the env's shipped checkpoint, named when missing
-        unshipped = cli("dpi.control", "env=fluidshake", f"hydra.run.dir={run}", check=False)
-        assert unshipped.returncode == 2 and "ckpt=pretrained:fluidshake" in unshipped.stderr
-        assert "pretrained:ricegrip" in unshipped.stderr
+    for env in ("fluidshake", "ricegrip"):  # without ckpt= the env's shipped checkpoint
+        default = compose_config("control", [f"env={env}"], tmp_path).ckpt
+        assert default == f"pretrained:{env}" and pretrained.resolve(default).is_file()
 
 
 def test_a_mesh_fills_with_the_asked_particles_inside_it_and_starts_a_grip_episode(tmp_path):

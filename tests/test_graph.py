@@ -13,7 +13,7 @@ from dpi.graph import NodeType, RelationType
 from dpi.graph.batched import StructureBatch, build_batch
 from dpi.graph.builder import GraphBuilder, RootMeans, node_rows, outside_rigid, shape_rows
 from dpi.graph.neighbors import BACKENDS, radius_pairs
-from dpi.graph.shapes import box_surface_distance, box_surface_offsets, contact_pairs
+from dpi.graph.shapes import box_surface_distance, box_surface_offsets, contact_pairs, contained
 from dpi.io.rollouts import RolloutFile, RolloutSet
 from dpi.scene import Scene
 from dpi.state import read_states
@@ -99,6 +99,21 @@ def test_box_surface_offsets_point_out_of_a_wall_from_inside():
         torch.tensor([[0.2, 0.04, 0.0]]), torch.zeros(1, 3), torch.tensor([[0.0, 0.0, 0.0, 1.0]]), half[:1]
     )
     assert torch.allclose(offset, torch.tensor([[0.0, 0.01, 0.0]]), atol=1e-6) and depth.item() < 0
+
+
+def test_points_past_a_containers_wall_go_back_onto_its_inner_face():
+    # a floor and two side walls 2 m apart, the right one turned a quarter about y (its thin axis then z)
+    centres = torch.tensor([[0.0, -0.05, 0.0], [-1.05, 0.5, 0.0], [1.05, 0.5, 0.0]])
+    half = torch.tensor([[1.0, 0.05, 0.5], [0.05, 0.5, 0.5], [0.5, 0.5, 0.05]])
+    quarter = [0.0, math.sin(math.pi / 4), 0.0, math.cos(math.pi / 4)]
+    quats = torch.tensor([[0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 1.0], quarter])
+    points = torch.tensor([[0.2, 0.3, 0.1], [-1.3, 0.3, 0.0], [1.2, -0.4, 0.2], [0.0, 0.5, 0.0]], requires_grad=True)
+    lower, upper = torch.tensor([-math.inf, -math.inf, -math.inf]), torch.tensor([math.inf, math.inf, 0.15])
+    moved = contained(points, centres, quats, half, lower, upper)
+    expected = torch.tensor([[0.2, 0.3, 0.1], [-1.0, 0.3, 0.0], [1.0, 0.0, 0.15], [0.0, 0.5, 0.0]])
+    torch.testing.assert_close(moved, expected)  # inside unchanged; past a face onto it; the static face last
+    moved.sum().backward()
+    assert torch.equal(points.grad[0], torch.ones(3)) and abs(points.grad[2, 0]) < 1e-6  # moved: it follows the wall
 
 
 def test_fluidshake_walls_relate_as_in_the_original(simulated_data):

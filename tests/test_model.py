@@ -4,6 +4,7 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 from torch_geometric.data import Batch
 
+from dpi.bench.physical import check_rollout
 from dpi.errors import ConfigError
 from dpi.graph.builder import GraphBuilder
 from dpi.graph.data import NodeType
@@ -215,6 +216,34 @@ def test_a_diverging_rollout_ends_with_infinite_errors(simulated_data):
     assert 1 <= last_finite < 10 and diverging.calls == last_finite + 1
     assert np.isinf(predicted[last_finite + 1 :]).all()
     assert rollout_metrics(predicted, rollout.positions, rollout.material)["rollout_mse"] == float("inf")
+
+
+class Sweep(torch.nn.Module):
+    """Predicts that every particle moves at 3 m/s to -x and down: out of any box within a few steps."""
+
+    def __init__(self, model, contain: bool):
+        super().__init__()
+        self.scene, self.normalizer, self.contain = model.scene, model.normalizer, contain
+
+    def forward(self, graph):
+        particles = int((graph.node_type == NodeType.PARTICLE).sum())
+        return self.normalizer.normalize("velocity", torch.tensor([-3.0, -3.0, 0.0]).expand(particles, 3))
+
+
+def test_a_model_that_asks_for_it_keeps_its_particles_inside_the_moving_box(simulated_data):
+    model = tiny_model("fluidshake", simulated_data)
+    with RolloutFile(simulated_data / "fluidshake" / "valid.h5") as f:
+        rollout = f.rollout(0)
+    boundary = env_of("fluidshake")["boundary"]
+    outside = {}
+    for contain in (False, True):
+        predicted = LearnedSimulator(Sweep(model, contain), GraphBuilder(model.scene)).rollout([rollout])[0]
+        outside[contain] = check_rollout(predicted.positions, rollout, boundary, container=True)["outside_m"]
+    assert outside[False] > 1.0 and outside[True] == 0.0
+    # every particle ends on the floor's top (the static face) and against the box's left wall
+    floor, left = env_of("fluidshake")["boundary"]["lower"][1], rollout.shape_positions[-1, 1, 0]
+    assert np.allclose(predicted.positions[-1, :, 1], floor, atol=1e-5)
+    assert np.allclose(predicted.positions[-1, :, 0], left + rollout.shape_half_extents[1, 0], atol=1e-5)
 
 
 def test_isotropic_motion_scale_is_one_scale_for_all_axes(simulated_data):

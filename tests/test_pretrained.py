@@ -14,10 +14,11 @@ import torch
 from dpi import pretrained
 from dpi.bench.pretrained import flex_mse, median_run, record
 from dpi.evaluation import evaluate_split
+from dpi.experiments import checkpoint_metrics
 from dpi.io.rollouts import RolloutSet, split_paths
 from dpi.simulator import LearnedSimulator
 from tasks.checkpoints import KEPT, load_task, ship_checkpoint
-from tests.helpers import ROOT, needs_reference, reference_dir
+from tests.helpers import ROOT, compose_config, needs_reference, reference_dir
 
 SHIPPED = pretrained.names()
 
@@ -29,6 +30,17 @@ def test_a_shipped_checkpoint_rolls_out_a_simulated_rollout(name, simulated_data
     result = evaluate_split(LearnedSimulator(task.model), valid, max_rollouts=1, progress=False)
     assert 0 < result["rollout_mse"] < math.inf
     assert pretrained.records()[name]["env"] == task.scene.name
+
+
+@pytest.mark.parametrize("setting, contained", [([], True), (["contain=true"], True), (["contain=false"], False)])
+def test_evaluate_keeps_the_checkpoints_containment_unless_told(
+    setting, contained, simulated_data, tmp_path, monkeypatch
+):
+    seen = []
+    monkeypatch.setattr(checkpoint_metrics, "evaluate_split", lambda simulator, *a: seen.append(simulator) or {})
+    cfg = compose_config("evaluate", ["ckpt=pretrained:fluidshake", f"data={simulated_data}", *setting], tmp_path)
+    checkpoint_metrics.evaluate(cfg)
+    assert seen[0].contain is contained  # the shipped FluidShake model is contained
 
 
 @needs_reference

@@ -71,22 +71,30 @@ def test_pushforward_trains_on_the_models_own_prediction(simulated_data):
     assert particles.sum() == batch.node_type.eq(NodeType.PARTICLE).sum()
 
 
-def test_pushforward_step_targets_take_the_truths_step_from_the_pushed_frame(simulated_data):
+def test_pushforward_targets_take_the_truths_step_and_the_pulled_part_of_the_drift(simulated_data):
     model = tiny_model("ricegrip", simulated_data)
     dataset = samples_for(model, simulated_data, "ricegrip")
     t = dataset.history + 10
     simulator = LearnedSimulator(StandStill(model), dataset.builder)
-    pushed = pushed_forward(simulator, dataset, [(0, t)], steps=[2], target="step")
     start, now = dataset.states(0, t - 2)[0], dataset.states(0, t)
-    p = pushed.node_type == NodeType.PARTICLE
-    # standing still for two steps: the pushed frame is the start; the target is the truth's step from it
-    torch.testing.assert_close(pushed.target_pos[p], start.positions + (now[1].positions - now[0].positions))
-    rest_step = now[1].rest_positions - now[0].rest_positions
-    torch.testing.assert_close(pushed.target_rest_pos[p], start.rest_positions + rest_step)
-    unpushed = pushed_forward(simulator, dataset, [(0, t)], steps=[0], target="step")
+    step, rest_step = now[1].positions - now[0].positions, now[1].rest_positions - now[0].rest_positions
+    for pull in (0.0, 0.25):
+        pushed = pushed_forward(simulator, dataset, [(0, t)], steps=[2], pull=pull)
+        p = pushed.node_type == NodeType.PARTICLE
+        # standing still for two steps: the pushed frame is the start; the target is the truth's step
+        # from it, and the pulled part of the way back to the truth
+        drift, rest_drift = now[0].positions - start.positions, now[0].rest_positions - start.rest_positions
+        assert drift.abs().max() > 1e-4  # the particles moved over those two steps: the pull shows
+        torch.testing.assert_close(pushed.target_pos[p], start.positions + step + pull * drift)
+        torch.testing.assert_close(pushed.target_rest_pos[p], start.rest_positions + rest_step + pull * rest_drift)
+    whole = pushed_forward(simulator, dataset, [(0, t)], steps=[2], pull=1.0)
+    assert torch.equal(whole.target_pos[p], now[1].positions)  # all the way: the true next frame, as read
+    unpushed = pushed_forward(simulator, dataset, [(0, t)], steps=[0], pull=0.0)
     torch.testing.assert_close(unpushed.target_pos[p], now[1].positions)  # no steps: the true next frame
-    with pytest.raises(ConfigError, match="task.pushforward_target"):
-        DynamicsTask(env={}, model={}, stats={}, pushforward_target="truth")  # checked before anything is built
+    with pytest.raises(ConfigError, match="task.pushforward_pull"):
+        DynamicsTask(env={}, model={}, stats={}, pushforward_pull=1.5)  # checked before anything is built
+    with pytest.raises(ConfigError, match="task.pushforward_pull"):
+        DynamicsTask(env={}, model={}, stats={}, pushforward_pull="step")
 
 
 def test_position_noise_moves_positions_alone_and_roots_follow(simulated_data):

@@ -1,8 +1,8 @@
 # @package _global_
-# BoxBath on a CPU (common.yaml): what holds its rollouts (docs/results.md).
+# BoxBath on a CPU (common.yaml): what holds its rollouts (docs/recipes.md).
 defaults:
   - common
-  - /callbacks/average@callbacks.ema: ema  # with the weights' moving average the seeds agree (docs/results.md)
+  - /callbacks/average@callbacks.ema: ema  # with the weights' moving average the seeds agree (docs/recipes.md)
 
 model:
   motion_scale: isotropic    # one velocity scale for all axes

@@ -1,11 +1,11 @@
 # @package _global_
-# RiceGrip on a CPU (common.yaml): what holds its rollouts (docs/results.md).
+# RiceGrip on a CPU (common.yaml): what holds its rollouts (docs/recipes.md).
 defaults:
   - common
 
 model:
   motion_scale: isotropic    # one velocity scale for all axes
-  layer_norm: true           # without it every seed's validations diverge (docs/results.md)
+  layer_norm: true           # without it every seed's validations diverge (docs/recipes.md)
 task:
   rollouts_per_validation: 2
   velocity_noise: 0.02       # m/s random-walk input noise: without it rollouts drift

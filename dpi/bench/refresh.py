@@ -88,7 +88,15 @@ def refresh(args: argparse.Namespace) -> None:
     parts = set(args.parts)
     checkpoints = learned_checkpoints(args.typed)
     if args.typed and "typed" in parts:
-        run("benchmarks/collect_runs.py", *map(str, args.typed), "--out", "docs/results.md", "--section", "typed")
+        run(
+            "benchmarks/collect_runs.py",
+            *map(str, args.typed),
+            "--seeds",
+            "--out",
+            "docs/results.md",
+            "--section",
+            "typed",
+        )
     if args.seeds and "seeds" in parts:
         flex = ["--reference", str(args.reference)] if args.reference else []
         run("benchmarks/seed_spread.py", *map(str, args.seeds), *flex, "--out", "docs/hard_cases.md")

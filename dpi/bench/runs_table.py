@@ -1,11 +1,15 @@
 """A Markdown table of finished `dpi.train` runs: data size, training time, divergence, how its later
 validations held (dpi/bench/stability.py), valid and FleX rollout MSE against constant velocity's, and a
-figure of FleX rollout MSE against training minutes. Each run dir holds the `metrics.json` and
+figure of FleX rollout MSE against training minutes; or the same command's runs over seeds pooled into one
+row (`seed_rows`). Each run dir holds the `metrics.json` and
 `.hydra/overrides.yaml` that `dpi.train` writes."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
+
+import numpy as np
 
 from dpi.bench.stability import summary
 from dpi.experiments.runs import read_run
@@ -55,6 +59,48 @@ def run_row(run: Path) -> tuple[dict, str, dict]:
         "ms per step (graph + model)": f"{metrics['graph_ms_per_step']:.1f} + {metrics['model_ms_per_step']:.1f}",
     }
     return row, "python -m dpi.train " + " ".join(shown), metrics
+
+
+def over_seeds(command: str) -> str:
+    """The command with its seed left open: the runs of one recipe over seeds share it."""
+    return re.sub(r" seed=\S+", "", command) + " seed=<k>"
+
+
+def seed_rows(commands: list[str], metrics: list[dict]) -> tuple[list[dict], list[tuple[str, list]]]:
+    """One row per command over seeds (`over_seeds`), in first-seen order: mean ± std over the seeds of
+    each run's valid and FleX rollout MSE, the worst seed's FleX error over the best's, and how many times
+    lower than constant velocity's of the same seed each seed's errors are (its lowest and highest);
+    and each row's command with the seeds it ran (`over_seeds`, the seeds)."""
+    groups: dict[str, list[dict]] = {}
+    for command, m in zip(commands, metrics):
+        groups.setdefault(over_seeds(command), []).append(m)
+    floors = {(m["env"], m.get("seed")): m for m in metrics if m["model"] == "constant_velocity"}
+    rows, made = [], []
+    for command, runs in groups.items():
+        row = {
+            "env": runs[0]["env"],
+            "model": runs[0]["model"],
+            "seeds": len(runs),
+            "training steps": max(m["train_steps"] for m in runs),
+            "training minutes": round(float(np.mean([m["train_seconds"] for m in runs])) / 60, 1),
+        }
+        for key, name in (("rollout_mse", "valid"), ("flex/rollout_mse", "FleX")):
+            values = [m.get(key) for m in runs]
+            mse, ratio = "", ""
+            if all(v is not None for v in values):
+                mse = f"{np.mean(values):.3g} ± {np.std(values):.2g}"
+                floor = [floors.get((m["env"], m.get("seed")), {}).get(key) for m in runs]
+                if runs[0]["model"] != "constant_velocity" and all(floor):
+                    ratios = [f / v for f, v in zip(floor, values)]
+                    ratio = f"{min(ratios):.1f}-{max(ratios):.1f}x"
+            elif any(key in m for m in runs):
+                mse = "diverged"
+            row[f"{name} rollout MSE"], row[f"constant velocity / this ({name})"] = mse, ratio
+        flex = [m.get("flex/rollout_mse") for m in runs]
+        row["worst / best seed (FleX)"] = f"{max(flex) / min(flex):.2f}x" if all(flex) else ""
+        rows.append(row)
+        made.append((command, [m.get("seed") for m in runs]))
+    return rows, made
 
 
 def plot(rows: list[dict], metrics: list[dict], path: Path, caption: str) -> None:

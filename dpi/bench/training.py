@@ -41,7 +41,7 @@ def measure(env: str, data: str, batch: int, workers: int, steps: int) -> dict:
     hparams = task.hparams
     pushforward = None
     if hparams.pushforward > 0:
-        pushforward = datamodule.push_forward(task.model, hparams.pushforward, hparams.pushforward_target)
+        pushforward = datamodule.push_forward(task.model, hparams.pushforward, hparams.pushforward_pull)
         pushforward.epoch_started(task.model, 0)
     seconds = dict.fromkeys(PHASES, 0.0)
     loader = iter(datamodule.train_dataloader())

@@ -61,6 +61,8 @@ def evaluate(cfg: DictConfig) -> dict:
     model, env = _model_and_env(cfg)
     if cfg.get("precision") is not None:
         set_precision(model, cfg.precision)
+    if cfg.get("contain") is not None:
+        model.contain = bool(cfg.contain)  # read by the learned simulator
     data = _data(cfg, env)
     simulator = LearnedSimulator(model, neighbor_backend=cfg.neighbor_backend)
     rollouts = load_rollouts(env, data, cfg.split)

@@ -1,4 +1,5 @@
-"""Kinematic boxes: distances from particles to their surfaces, and the contacts that follow."""
+"""Kinematic boxes: distances from particles to their surfaces, the contacts that follow, and the
+container their walls make."""
 
 from __future__ import annotations
 
@@ -27,6 +28,42 @@ def quat_to_matrix(quats: torch.Tensor) -> torch.Tensor:
         ],
         -1,
     ).reshape(*quats.shape[:-1], 3, 3)
+
+
+def container_faces(
+    centres: torch.Tensor, quats: torch.Tensor, half_extents: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The inner face of each wall of a container made of boxes: a point on it and its normal into the
+    container. A wall's thickness is its thinnest axis; inside is the side the walls' mean centre is on.
+
+    Shapes: centres, half_extents (S, 3), quats (S, 4) -> points, normals (S, 3).
+    """
+    axis = half_extents.argmin(1)
+    walls = torch.arange(len(axis), device=axis.device)
+    normal = quat_to_matrix(quats)[walls, :, axis]  # the rotated thin axis
+    side = torch.sign(((centres.mean(0) - centres) * normal).sum(1, keepdim=True))
+    inward = side * normal
+    return centres + inward * half_extents[walls, axis][:, None], inward
+
+
+def contained(
+    points: torch.Tensor,
+    centres: torch.Tensor,
+    quats: torch.Tensor,
+    half_extents: torch.Tensor,
+    lower: torch.Tensor,
+    upper: torch.Tensor,
+) -> torch.Tensor:
+    """The points moved back onto the inner face of any container wall they went past, then into the
+    static faces `lower` / `upper` (per axis; -inf / +inf where open). Differentiable in every input.
+
+    Shapes: points (N, 3); centres, half_extents (S, 3); quats (S, 4); lower, upper (3,) -> (N, 3).
+    """
+    if len(centres):
+        faces, inward = container_faces(centres, quats, half_extents)
+        depth = ((faces - points[:, None]) * inward).sum(-1).clamp_min(0)  # (N, S) past each face
+        points = points + (depth[..., None] * inward).sum(1)
+    return torch.minimum(torch.maximum(points, lower), upper)
 
 
 def box_surface_distance(

@@ -89,6 +89,9 @@ class DPINet(nn.Module):
 
     `layer_norm`: LayerNorm in each stage's encoders and node updates (PropagationStage; not the paper's).
 
+    `contain`: the learned simulator moves predicted particles back out of the container's walls and static
+    faces (`LearnedSimulator.contained`; not the paper's).
+
     `precision`: `bf16` runs the propagation stages under bfloat16 autocast (AMX units on recent CPUs,
     tensor cores on GPUs; docs/speed.md gives its speed and error), features and heads in float32.
 
@@ -118,6 +121,7 @@ class DPINet(nn.Module):
         impl: str = "fast",
         precision: str = "float32",
         layer_norm: bool = False,
+        contain: bool = False,
         name: str = "dpi",
     ):
         super().__init__()
@@ -128,6 +132,7 @@ class DPINet(nn.Module):
         if target not in TARGETS:
             raise ConfigError(f"model.target: expected one of {', '.join(TARGETS)}, got {target!r}")
         self.target = target
+        self.contain = contain  # the learned simulator keeps predictions inside the container
         set_precision(self, precision)
         self.scene = scene
         # what the graph builder must build for this model (the one route these settings take)
