@@ -20,7 +20,7 @@ import torch
 from omegaconf import OmegaConf
 
 from dpi.configs import CONF_DIR
-from dpi.control.methods import Planner, PlanSettings
+from dpi.control.methods import Planner, PlanSettings, mean_identification
 from dpi.control.scenes import control_for
 from dpi.entry import setup_process
 from dpi.simulator import LearnedSimulator
@@ -100,14 +100,13 @@ def paired_table(episodes: list[dict]) -> list[str]:
 def identification_by_part(episodes: list[dict]) -> list[str]:
     """Per parameter: the estimate's mean error after each executed part and the starting guess's, as
     fractions of the range (the `identification` of rs_to_id's records)."""
-    records = [e["methods"]["rs_to_id"]["identification"] for e in episodes]
-    parts = len(next(iter(records[0].values()))["estimate_error"])
+    mean = mean_identification([e["methods"]["rs_to_id"]["identification"] for e in episodes])
+    parts = len(next(iter(mean.values()))["estimate_error"])
     header = " | ".join(f"after part {p + 1}" for p in range(parts))
     lines = [f"| parameter | starting guess | {header} |", "| --- | ---: |" + " ---: |" * parts]
-    for name in records[0]:
-        errors = np.mean([r[name]["estimate_error"] for r in records], axis=0)
-        guess = np.mean([r[name]["guess_error"] for r in records])
-        lines.append(f"| {name} | {guess:.3f} | " + " | ".join(f"{x:.3f}" for x in errors) + " |")
+    for name, errors in mean.items():
+        after = " | ".join(f"{x:.3f}" for x in errors["estimate_error"])
+        lines.append(f"| {name} | {errors['guess_error']:.3f} | {after} |")
     return lines
 
 

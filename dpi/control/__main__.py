@@ -17,7 +17,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from dpi.control.methods import Planner, PlanSettings, check_methods, identification
+from dpi.control.methods import Planner, PlanSettings, check_methods, identification, mean_identification
 from dpi.control.scenes import control_for
 from dpi.entry import finish, json_safe, output_dir, setup_process
 from dpi.errors import UserError, exit_on_user_error
@@ -114,17 +114,6 @@ def summary(env: str, episodes: int, per_method: dict[str, list], truths: list[d
             entry["identification"] = mean_identification([r["identification"] for r in runs])
         out["methods"][method] = entry
     return out
-
-
-def mean_identification(per_episode: list[dict]) -> dict:
-    """The episodes' identification errors (`methods.identification`) averaged, part by part."""
-    return {
-        name: {
-            "estimate_error": np.mean([e[name]["estimate_error"] for e in per_episode], axis=0).tolist(),
-            "guess_error": float(np.mean([e[name]["guess_error"] for e in per_episode])),
-        }
-        for name in per_episode[0]
-    }
 
 
 @hydra.main(config_path="pkg://dpi.conf", config_name="control", version_base="1.3")

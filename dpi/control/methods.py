@@ -57,6 +57,17 @@ def identification(estimates: list[dict[str, float]], truth: dict[str, float], r
     return out
 
 
+def mean_identification(per_episode: list[dict]) -> dict:
+    """Episodes' `identification` records averaged, part by part."""
+    return {
+        name: {
+            "estimate_error": np.mean([e[name]["estimate_error"] for e in per_episode], axis=0).tolist(),
+            "guess_error": float(np.mean([e[name]["guess_error"] for e in per_episode])),
+        }
+        for name in per_episode[0]
+    }
+
+
 @dataclass
 class PlanSettings:
     samples: int = 20  # random shooting's candidates
