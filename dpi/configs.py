@@ -8,6 +8,7 @@ from importlib.resources import files
 from pathlib import Path
 
 from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, OmegaConf
 
 CONF_DIR = Path(str(files("dpi.conf")))  # conf/ of a checkout, or the installed package's copy
@@ -15,6 +16,8 @@ CONF_DIR = Path(str(files("dpi.conf")))  # conf/ of a checkout, or the installed
 
 def compose_config(config_name: str, overrides: Sequence[str] = ()) -> DictConfig:
     """A primary config (`train`, `evaluate`, ...) with Hydra overrides, as `python -m dpi.<name>` composes it."""
+    if GlobalHydra.instance().is_initialized():  # inside an entry point: every one searches this package's conf
+        return compose(config_name, overrides=list(overrides))
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         return compose(config_name, overrides=list(overrides))
 

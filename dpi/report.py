@@ -26,7 +26,7 @@ from dpi.experiments.figures import (
     speed_error_points,
 )
 from dpi.experiments.runs import Run, find_runs
-from dpi.experiments.tables import DIVERGED, markdown, results_table
+from dpi.experiments.tables import DIVERGED, markdown, orderings_table, results_table
 from dpi.experiments.timing import time_runs
 from dpi.io.atomic import write_text_atomic
 from dpi.provenance import provenance, replace_section
@@ -40,6 +40,13 @@ def _command() -> str:
 # Settings a later report needs to group a run as this one did (read back by `read_report`).
 SETTINGS = ("seed", "sweep_name", *(key for key, _ in ABLATIONS.values()))
 PER_ROLLOUT = ("rollout_mse_per_rollout", "flex/rollout_mse_per_rollout")
+
+
+ORDERINGS_TEXT = (
+    "Each pair of the paper's Table 1 and heads ablation, the first with the lower error there: each cell's mean "
+    "± std over its seeds of a run's mean rollout MSE; it holds beyond the seeds' spread where the two cells' "
+    "mean ± std do not overlap."
+)
 
 
 def _config(run: Run) -> dict:
@@ -63,6 +70,7 @@ def run_entries(runs: list[Run], times: list[dict], made_by: str) -> list[dict]:
                 "model": run.model,
                 "overrides": run.overrides,
                 "variant": run.variant,
+                "as_preset": list(run.as_preset),
                 "sweep": run.sweep,
                 "seed": run.setting("seed"),
                 "command": run.command,
@@ -133,10 +141,11 @@ def report(cfg: DictConfig) -> dict:
             if skipped
             else []
         ),
-        "Runs:",
-        "",
-        *sorted({f"- `{run.command}`" for run in runs}),
     ]
+    orderings = orderings_table(runs)
+    if orderings:
+        lines += ["## The paper's orderings", "", ORDERINGS_TEXT, "", markdown(orderings), ""]
+    lines += ["Runs:", "", *sorted({f"- `{run.command}`" for run in runs})]
     figures = []
     for ablation in ABLATIONS:
         points = ablation_points(runs, times, ablation)

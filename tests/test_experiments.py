@@ -13,8 +13,8 @@ from omegaconf import OmegaConf
 
 from dpi.errors import UserError
 from dpi.experiments.figures import label_apart, plt
-from dpi.experiments.runs import Run, find_runs
-from dpi.experiments.tables import natural, pareto_front, pooled, spread
+from dpi.experiments.runs import Run, find_runs, preset_overrides
+from dpi.experiments.tables import natural, order_verdict, orderings_table, pareto_front, pooled, spread
 from dpi.experiments.timing import run_model, timing_frames
 from dpi.resolvers import parallel_jobs
 from tests.helpers import ENVS, ROOT, compose_config
@@ -135,12 +135,16 @@ def test_every_sweep_names_its_run_dir_and_varies_one_setting():
         for name in (sweep, f"{sweep}_cpu"):
             cfg = compose_config("train", [f"experiment={name}"], return_hydra_config=True)
             assert cfg.sweep_name == name
-            assert list(cfg.hydra.sweeper.params) == [key]
+            seeds = ["seed"] if name == "ablation_heads_cpu" else []  # with Table 1's seeds
+            assert list(cfg.hydra.sweeper.params) == [key, *seeds]
     for name in ("table1", "table1_cpu"):
         cfg = compose_config("train", [f"experiment={name}"], return_hydra_config=True)
         assert sorted(cfg.hydra.sweeper.params) == ["env", "model", "seed"] and cfg.sweep_name == name
-    steps = {env: compose_config("train", ["experiment=table1_cpu", f"env={env}"]).trainer.max_steps for env in ENVS}
-    assert steps == {"fluidfall": 6000, "boxbath": 2000, "fluidshake": 3000, "ricegrip": 3000}
+    for env in ENVS:  # Table 1 at CPU scale trains each env's recipe as typed
+        cell, typed = (
+            compose_config("train", [*part, f"env={env}", "model=hrn"]) for part in (["experiment=table1_cpu"], [])
+        )
+        assert cell.sweep_name == "table1_cpu" and {**cell, "sweep_name": None} == typed
     epochs = {env: compose_config("train", ["experiment=table1", f"env={env}"]).trainer.max_epochs for env in ENVS}
     assert epochs == {"fluidfall": 13, "boxbath": 5, "fluidshake": 5, "ricegrip": 19}  # as the paper presets
     paper, cpu = (compose_config("train", [f"experiment=ablation_roots{s}"]) for s in ("", "_cpu"))
@@ -361,3 +365,34 @@ def test_variants_sort_by_the_value_of_their_numbers():
         "model.roots=10",
         "model.roots=30",
     ]
+
+
+def test_an_override_that_sets_what_the_preset_composes_is_not_a_variant():
+    overrides = ["env=boxbath", "seed=1", "model.layer_norm=true", "callbacks=ema", "model.roots=5", "~callbacks.nope"]
+    ran = compose_config("train", overrides[:-1])
+    assert preset_overrides(ran, overrides) == ("model.layer_norm=true", "callbacks=ema", "~callbacks.nope")
+    run = Run(Path("."), {"env": "boxbath", "model": "dpi"}, ran, overrides, as_preset=preset_overrides(ran, overrides))
+    assert run.variant == "model.roots=5"
+    assert preset_overrides(ran, ["env=no_such_env", "model.roots=5"]) == ()  # no preset to compare with
+
+
+def test_each_ordering_says_whether_it_holds_beyond_the_seeds_spread():
+    assert order_verdict([1.0, 1.2], [2.0, 2.2]) == "holds beyond the seeds' spread"
+    assert order_verdict([1.0, 2.0], [1.6, 2.2]) == "holds within the seeds' spread"
+    assert order_verdict([1.6, 2.2], [1.0, 2.0]) == "reversed within the seeds' spread"
+    assert order_verdict([2.0, 2.2], [1.0, 1.2]) == "reversed beyond the seeds' spread"
+    assert order_verdict([1.0], [float("inf")]) == "holds (the second diverged)"
+
+    def run(model: str, flex: float, overrides: tuple = ()) -> Run:
+        metrics = {"env": "boxbath", "model": model, "rollout_mse": 0.5, "flex/rollout_mse_per_rollout": [flex]}
+        metrics["flex/rollout_mse"] = flex
+        return Run(Path(model), metrics, OmegaConf.create({}), list(overrides))
+
+    runs = [run("dpi", 0.01), run("dpi", 0.03), run("hrn", 0.05), run("hrn", 0.07), run("in", 1.0)]
+    runs += [run("dpi", 0.02, ("model.heads=unified",))]
+    rows = orderings_table(runs)
+    assert [(r["paper's order"], r["verdict"]) for r in rows] == [
+        ("dpi < hrn", "holds beyond the seeds' spread"),
+        ("dpi < dpi (model.heads=unified)", "holds within the seeds' spread"),
+    ]
+    assert rows[0]["first (x1e-2, seeds)"] == "2 ± 1 (2)" and rows[0]["judged on"] == "FleX"

@@ -1,13 +1,12 @@
 # @package _global_
-# Material-specific against unified motion predictors on BoxBath at CPU scale (cpu_boxbath), the same steps
-# for both. Data first: python -m dpi.generate env=boxbath generate.n_rollouts=60
+# Material-specific against unified motion predictors on BoxBath with its recipe (cpu_boxbath), seeds 0, 1
+# and 2. Data first: python -m dpi.generate env=boxbath generate.n_rollouts=60
 defaults:
   - cpu_boxbath
 
 sweep_name: ablation_heads_cpu
-datamodule:
-  num_workers: 0             # parallel jobs use the cores better than a loader worker each
 hydra:
   sweeper:
     params:
       model.heads: material,unified
+      seed: 0,1,2

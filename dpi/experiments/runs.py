@@ -3,13 +3,17 @@ earlier report (its report.json), with their env and model configs and the times
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
+from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
+from dpi.configs import compose_config
 from dpi.errors import UserError
 
 # Overrides that say where or how a run ran, not what it computed (added callbacks, such as one keeping
@@ -30,6 +34,7 @@ class Run:
     timed: dict | None = None  # its step times as an earlier report measured them (None: not timed yet)
     timed_by: str | None = None  # that report's provenance line
     joined_from: Path | None = None  # the report.json it came from (None: a run dir)
+    as_preset: tuple[str, ...] = ()  # overrides that set what the preset composes anyway (`preset_overrides`)
 
     @property
     def env(self) -> str:
@@ -46,7 +51,7 @@ class Run:
     @property
     def variant(self) -> str:
         """The settings a run changed beyond its env, model, preset and seed (`key=value, ...`)."""
-        kept = [o for o in self.overrides if not o.startswith(NOT_A_SETTING + OWN_COLUMN)]
+        kept = [o for o in self.overrides if not o.startswith(NOT_A_SETTING + OWN_COLUMN) and o not in self.as_preset]
         return ", ".join(sorted(kept))
 
     def setting(self, key: str):
@@ -87,8 +92,38 @@ def read_run(folder: Path) -> Run:
         raise UserError(f"{folder / 'metrics.json'}: not JSON ({error})") from None
     if "env" not in metrics or "model" not in metrics:
         raise UserError(f"{folder / 'metrics.json'}: expected the env and model keys of a dpi.train run")
-    overrides = yaml.safe_load((hydra_dir / "overrides.yaml").read_text()) or []
-    return Run(folder, metrics, OmegaConf.load(hydra_dir / "config.yaml"), [str(o) for o in overrides])
+    overrides = [str(o) for o in yaml.safe_load((hydra_dir / "overrides.yaml").read_text()) or []]
+    config = OmegaConf.load(hydra_dir / "config.yaml")
+    return Run(folder, metrics, config, overrides, as_preset=preset_overrides(config, overrides))
+
+
+@functools.cache
+def _preset(choice: tuple[str, ...]) -> DictConfig | None:
+    try:
+        return compose_config("train", choice)
+    except (HydraException, OmegaConfBaseException):
+        return None
+
+
+def preset_overrides(config: DictConfig, overrides: list[str]) -> tuple[str, ...]:
+    """The overrides whose key the run's config holds as its preset (its env=, model= and experiment=, as
+    this package composes them now) holds it: a setting a recipe later took up is no longer a variant.
+    None where the preset cannot be composed (an env or experiment this package does not have)."""
+    preset = _preset(tuple(o for o in overrides if o.startswith(OWN_COLUMN) and not o.startswith("seed=")))
+    if preset is None:
+        return ()
+    same = []
+    for override in overrides:
+        key, _, _ = override.lstrip("+~").partition("=")
+        if override.startswith(NOT_A_SETTING + OWN_COLUMN) or not key:
+            continue
+        key = key.split("@")[-1].strip("/").replace("/", ".")
+        ran, preset_value = (OmegaConf.select(c, key, default=None) for c in (config, preset))
+        if isinstance(ran, DictConfig) and isinstance(preset_value, DictConfig):
+            ran, preset_value = OmegaConf.to_container(ran), OmegaConf.to_container(preset_value)
+        if ran == preset_value and (ran is not None or override.startswith("~")):
+            same.append(override)
+    return tuple(same)
 
 
 # What a report.json entry must hold to stand for its run in a later report: its identity, settings,
@@ -117,7 +152,12 @@ def read_report(path: Path) -> list[Run]:
         times = {key: entry[key] for key in TIMES}
         times |= {key: entry[key] for key in ("relations_per_step", "timed_on") if key in entry}
         metrics = {key: value for key, value in entry.items() if value is not None}  # null: not measured
-        runs.append(Run(Path(entry["dir"]), metrics, config, list(entry["overrides"]), times, entry["timed_by"], path))
+        as_preset = tuple(entry.get("as_preset", ()))
+        runs.append(
+            Run(
+                Path(entry["dir"]), metrics, config, list(entry["overrides"]), times, entry["timed_by"], path, as_preset
+            )
+        )
     for entry in report.get("not_applicable", []):  # a model that does not fit the scene: no times, no errors
         runs.append(Run(Path(entry["dir"]), {**entry, "skipped": True}, OmegaConf.create({}), [], joined_from=path))
     return runs

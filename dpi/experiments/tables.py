@@ -104,3 +104,70 @@ def pareto_front(points: list[tuple[float, float]]) -> list[int]:
             front.append(i)
             best = points[i][1]
     return front
+
+
+# The paper's orderings (its Table 1 and heads ablation): in each pair the first (model, variant) has
+# the lower rollout error.
+PAPER_ORDER = (
+    (("dpi", ""), ("dpi_nohier", "")),
+    (("dpi", ""), ("hrn", "")),
+    (("dpi", ""), ("constant_velocity", "")),
+    (("dpi", ""), ("dpi", "model.heads=unified")),
+)
+
+
+def _label(model: str, variant: str) -> str:
+    return f"{model} ({variant})" if variant else model
+
+
+def seed_errors(runs: list[Run], key: str) -> list[float]:
+    """Each run's rollout error (its mean over rollouts; inf where one diverged), one per seed."""
+    return [v if math.isfinite(v := float(np.mean(per_rollout(run, key) or [math.inf]))) else math.inf for run in runs]
+
+
+def order_verdict(first: list[float], second: list[float]) -> str:
+    """Whether `first` is below `second` beyond the seeds' spread (mean ± std over seeds apart), within
+    it, or reversed (beyond or within)."""
+    if not all(map(math.isfinite, first + second)):
+        return "holds (the second diverged)" if all(map(math.isfinite, first)) else "reversed (the first diverged)"
+    (m1, s1), (m2, s2) = ((float(np.mean(v)), float(np.std(v))) for v in (first, second))
+    if m1 + s1 < m2 - s2:
+        return "holds beyond the seeds' spread"
+    if m1 <= m2:
+        return "holds within the seeds' spread"
+    return "reversed beyond the seeds' spread" if m1 - s1 > m2 + s2 else "reversed within the seeds' spread"
+
+
+def _mean_std(errors: list[float]) -> str:
+    if not all(map(math.isfinite, errors)):
+        return f"diverged ({len(errors)})"
+    mean, std = float(np.mean(errors)), float(np.std(errors))
+    std = std if std > 1e-6 * mean else 0.0  # seeds that agree to rounding (constant velocity on FleX)
+    return f"{mean / SCALE:.3g} ± {std / SCALE:.2g} ({len(errors)})"
+
+
+def orderings_table(runs: list[Run]) -> list[dict]:
+    """Per env, each of the paper's orderings whose two cells both have runs: each cell's mean ± std
+    over seeds (FleX's rollouts where every run of both has them, else the valid split) and the verdict."""
+    cells = {key: [runs[i] for i in members] for key, members in groups(runs).items()}
+    rows = []
+    for env in sorted({run.env for run in runs}):
+        for first, second in PAPER_ORDER:
+            pair = [cells.get((env, *cell)) for cell in (first, second)]
+            if not all(pair):
+                continue
+            flex = all("flex/rollout_mse" in run.metrics for cell in pair for run in cell)
+            key = "flex/rollout_mse" if flex else "rollout_mse"
+            errors = [seed_errors(cell, key) for cell in pair]
+            shown = [_mean_std(e) for e in errors]
+            rows.append(
+                {
+                    "env": env,
+                    "paper's order": f"{_label(*first)} < {_label(*second)}",
+                    "judged on": "FleX" if flex else "valid",
+                    "first (x1e-2, seeds)": shown[0],
+                    "second (x1e-2, seeds)": shown[1],
+                    "verdict": order_verdict(*errors),
+                }
+            )
+    return rows
