@@ -44,8 +44,8 @@ PER_ROLLOUT = ("rollout_mse_per_rollout", "flex/rollout_mse_per_rollout")
 
 ORDERINGS_TEXT = (
     "Each pair of the paper's Table 1 and heads ablation, the first with the lower error there: each cell's mean "
-    "± std over its seeds of a run's mean rollout MSE; it holds beyond the seeds' spread where the two cells' "
-    "mean ± std do not overlap."
+    "± std over its seeds of a seed's mean rollout MSE (a seed with a diverged rollout counts as diverged); it holds "
+    "beyond the seeds' spread where the two cells' mean ± std do not overlap."
 )
 
 

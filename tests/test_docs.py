@@ -28,6 +28,7 @@ PLACEHOLDERS = {
     "<Env>": "RiceGrip",
     "<model>": "dpi",
     "<experiment>": "table1_cpu",
+    "<sweep>": "ablation_roots_cpu",
     "<i>": "0",
     "<k>": "2",
     "<n>": "2",

@@ -124,7 +124,7 @@ def test_a_sweep_job_refuses_to_simulate_the_data_the_others_read(tmp_path):
     assert not (tmp_path / "data").exists()
 
 
-def test_every_sweep_names_its_run_dir_and_varies_one_setting():
+def test_every_sweep_names_its_run_dir_and_varies_its_setting():
     expected = {
         "ablation_roots": "model.roots",
         "ablation_pstep": "model.propagation_steps",
@@ -368,11 +368,21 @@ def test_variants_sort_by_the_value_of_their_numbers():
 
 
 def test_an_override_that_sets_what_the_preset_composes_is_not_a_variant():
-    overrides = ["env=boxbath", "seed=1", "model.layer_norm=true", "callbacks=ema", "model.roots=5", "~callbacks.nope"]
-    ran = compose_config("train", overrides[:-1])
-    assert preset_overrides(ran, overrides) == ("model.layer_norm=true", "callbacks=ema", "~callbacks.nope")
+    overrides = [
+        "env=boxbath",
+        "seed=1",
+        "model.layer_norm=true",
+        "callbacks=ema",
+        "model.roots=5",
+        "model.motion_scale=isotropic",
+    ]
+    ran = compose_config("train", overrides)
+    same = ("model.layer_norm=true", "callbacks=ema", "model.motion_scale=isotropic", "~callbacks.nope")
+    assert preset_overrides(ran, [*overrides, "~callbacks.nope"]) == same
     run = Run(Path("."), {"env": "boxbath", "model": "dpi"}, ran, overrides, as_preset=preset_overrides(ran, overrides))
     assert run.variant == "model.roots=5"
+    as_int = ["env=boxbath", "model.layer_norm=1"]  # an int, not the preset's bool
+    assert preset_overrides(compose_config("train", as_int), as_int) == ()
     assert preset_overrides(ran, ["env=no_such_env", "model.roots=5"]) == ()  # no preset to compare with
 
 
@@ -383,16 +393,18 @@ def test_each_ordering_says_whether_it_holds_beyond_the_seeds_spread():
     assert order_verdict([2.0, 2.2], [1.0, 1.2]) == "reversed beyond the seeds' spread"
     assert order_verdict([1.0], [float("inf")]) == "holds (the second diverged)"
 
-    def run(model: str, flex: float, overrides: tuple = ()) -> Run:
+    def run(model: str, flex: float, seed: int, overrides: tuple = ()) -> Run:
         metrics = {"env": "boxbath", "model": model, "rollout_mse": 0.5, "flex/rollout_mse_per_rollout": [flex]}
         metrics["flex/rollout_mse"] = flex
-        return Run(Path(model), metrics, OmegaConf.create({}), list(overrides))
+        return Run(Path(model), metrics, OmegaConf.create({"seed": seed}), list(overrides))
 
-    runs = [run("dpi", 0.01), run("dpi", 0.03), run("hrn", 0.05), run("hrn", 0.07), run("in", 1.0)]
-    runs += [run("dpi", 0.02, ("model.heads=unified",))]
+    runs = [run("dpi", 0.01, 0), run("dpi", 0.03, 1), run("hrn", 0.05, 0), run("hrn", 0.07, 1), run("in", 1.0, 0)]
+    runs += [run("dpi", 0.02, 0, ("model.heads=unified",)), run("hrn", 0.09, 1)]  # a second run of seed 1
     rows = orderings_table(runs)
     assert [(r["paper's order"], r["verdict"]) for r in rows] == [
         ("dpi < hrn", "holds beyond the seeds' spread"),
         ("dpi < dpi (model.heads=unified)", "holds within the seeds' spread"),
     ]
-    assert rows[0]["first (x1e-2, seeds)"] == "2 ± 1 (2)" and rows[0]["judged on"] == "FleX"
+    assert rows[0]["first (x1e-2, seeds)"] == "2 ± 1 (2)" and rows[0]["second (x1e-2, seeds)"] == "6.5 ± 1.5 (2)"
+    assert rows[0]["judged on"] == "FleX"
+    assert order_verdict([float("inf")], [float("inf")]) == "both diverged"

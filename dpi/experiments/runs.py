@@ -99,6 +99,7 @@ def read_run(folder: Path) -> Run:
 
 @functools.cache
 def _preset(choice: tuple[str, ...]) -> DictConfig | None:
+    """The train config that `choice` (env=, model=, experiment=) composes; None where it cannot be composed."""
     try:
         return compose_config("train", choice)
     except (HydraException, OmegaConfBaseException):
@@ -106,9 +107,10 @@ def _preset(choice: tuple[str, ...]) -> DictConfig | None:
 
 
 def preset_overrides(config: DictConfig, overrides: list[str]) -> tuple[str, ...]:
-    """The overrides whose key the run's config holds as its preset (its env=, model= and experiment=, as
-    this package composes them now) holds it: a setting a recipe later took up is no longer a variant.
-    None where the preset cannot be composed (an env or experiment this package does not have)."""
+    """The overrides that set their key to the value (and type) that the run's preset sets anyway (its env=,
+    model= and experiment=, as this package composes them now): a setting a recipe later took up is no longer
+    a variant. Each key is compared alone, not the whole config. None where the preset cannot be composed
+    (an env or experiment this package does not have)."""
     preset = _preset(tuple(o for o in overrides if o.startswith(OWN_COLUMN) and not o.startswith("seed=")))
     if preset is None:
         return ()
@@ -121,7 +123,8 @@ def preset_overrides(config: DictConfig, overrides: list[str]) -> tuple[str, ...
         ran, preset_value = (OmegaConf.select(c, key, default=None) for c in (config, preset))
         if isinstance(ran, DictConfig) and isinstance(preset_value, DictConfig):
             ran, preset_value = OmegaConf.to_container(ran), OmegaConf.to_container(preset_value)
-        if ran == preset_value and (ran is not None or override.startswith("~")):
+        same_value = ran == preset_value and type(ran) is type(preset_value)  # 1 is not the preset's true
+        if same_value and (ran is not None or override.startswith("~")):
             same.append(override)
     return tuple(same)
 

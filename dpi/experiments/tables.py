@@ -83,7 +83,7 @@ def results_table(runs: list[Run], times: list[dict]) -> list[dict]:
                 "env": env,
                 "model": model,
                 "variant": variant or "preset",
-                "seeds": len(chosen),
+                "seeds": len({run.setting("seed") for run in chosen}),
                 "steps": train_steps(chosen),
                 "valid rollout MSE (x1e-2)": spread(pooled(chosen, "rollout_mse")),
                 "FleX rollout MSE (x1e-2)": spread(pooled(chosen, "flex/rollout_mse")),
@@ -121,15 +121,22 @@ def _label(model: str, variant: str) -> str:
 
 
 def seed_errors(runs: list[Run], key: str) -> list[float]:
-    """Each run's rollout error (its mean over rollouts; inf where one diverged), one per seed."""
-    return [v if math.isfinite(v := float(np.mean(per_rollout(run, key) or [math.inf]))) else math.inf for run in runs]
+    """One rollout error per seed: the mean over its runs' rollouts (inf where a rollout diverged, unlike
+    `pooled`: a seed that diverged once is not a good seed)."""
+    per_seed: dict = {}
+    for run in runs:
+        per_seed.setdefault(run.setting("seed"), []).extend(per_rollout(run, key))
+    return [float(np.mean(values)) if values else math.inf for values in per_seed.values()]
 
 
 def order_verdict(first: list[float], second: list[float]) -> str:
     """Whether `first` is below `second` beyond the seeds' spread (mean ± std over seeds apart), within
     it, or reversed (beyond or within)."""
-    if not all(map(math.isfinite, first + second)):
-        return "holds (the second diverged)" if all(map(math.isfinite, first)) else "reversed (the first diverged)"
+    finite = [all(map(math.isfinite, errors)) for errors in (first, second)]
+    if not all(finite):
+        return {(True, False): "holds (the second diverged)", (False, True): "reversed (the first diverged)"}.get(
+            tuple(finite), "both diverged"
+        )
     (m1, s1), (m2, s2) = ((float(np.mean(v)), float(np.std(v))) for v in (first, second))
     if m1 + s1 < m2 - s2:
         return "holds beyond the seeds' spread"
@@ -140,7 +147,7 @@ def order_verdict(first: list[float], second: list[float]) -> str:
 
 def _mean_std(errors: list[float]) -> str:
     if not all(map(math.isfinite, errors)):
-        return f"diverged ({len(errors)})"
+        return f"{sum(not math.isfinite(e) for e in errors)} of {len(errors)} seeds diverged"
     mean, std = float(np.mean(errors)), float(np.std(errors))
     std = std if std > 1e-6 * mean else 0.0  # seeds that agree to rounding (constant velocity on FleX)
     return f"{mean / SCALE:.3g} ± {std / SCALE:.2g} ({len(errors)})"
