@@ -109,7 +109,7 @@ def _preset(choice: tuple[str, ...]) -> DictConfig | None:
 def preset_overrides(config: DictConfig, overrides: list[str]) -> tuple[str, ...]:
     """The overrides that set their key to the value (and type) that the run's preset sets anyway (its env=,
     model= and experiment=, as this package composes them now): a setting a recipe later took up is no longer
-    a variant. Each key is compared alone, not the whole config. None where the preset cannot be composed
+    a variant. Each key is compared alone, not the whole config. Empty where the preset cannot be composed
     (an env or experiment this package does not have)."""
     preset = _preset(tuple(o for o in overrides if o.startswith(OWN_COLUMN) and not o.startswith("seed=")))
     if preset is None:
@@ -155,12 +155,8 @@ def read_report(path: Path) -> list[Run]:
         times = {key: entry[key] for key in TIMES}
         times |= {key: entry[key] for key in ("relations_per_step", "timed_on") if key in entry}
         metrics = {key: value for key, value in entry.items() if value is not None}  # null: not measured
-        as_preset = tuple(entry.get("as_preset", ()))
-        runs.append(
-            Run(
-                Path(entry["dir"]), metrics, config, list(entry["overrides"]), times, entry["timed_by"], path, as_preset
-            )
-        )
+        overrides, as_preset = list(entry["overrides"]), tuple(entry.get("as_preset", ()))
+        runs.append(Run(Path(entry["dir"]), metrics, config, overrides, times, entry["timed_by"], path, as_preset))
     for entry in report.get("not_applicable", []):  # a model that does not fit the scene: no times, no errors
         runs.append(Run(Path(entry["dir"]), {**entry, "skipped": True}, OmegaConf.create({}), [], joined_from=path))
     return runs

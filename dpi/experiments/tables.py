@@ -132,11 +132,11 @@ def seed_errors(runs: list[Run], key: str) -> list[float]:
 def order_verdict(first: list[float], second: list[float]) -> str:
     """Whether `first` is below `second` beyond the seeds' spread (mean ± std over seeds apart), within
     it, or reversed (beyond or within)."""
-    finite = [all(map(math.isfinite, errors)) for errors in (first, second)]
-    if not all(finite):
-        return {(True, False): "holds (the second diverged)", (False, True): "reversed (the first diverged)"}.get(
-            tuple(finite), "both diverged"
-        )
+    first_finite, second_finite = (all(map(math.isfinite, errors)) for errors in (first, second))
+    if not first_finite:
+        return "reversed (the first diverged)" if second_finite else "both diverged"
+    if not second_finite:
+        return "holds (the second diverged)"
     (m1, s1), (m2, s2) = ((float(np.mean(v)), float(np.std(v))) for v in (first, second))
     if m1 + s1 < m2 - s2:
         return "holds beyond the seeds' spread"
@@ -150,7 +150,7 @@ def _mean_std(errors: list[float]) -> str:
         return f"{sum(not math.isfinite(e) for e in errors)} of {len(errors)} seeds diverged"
     mean, std = float(np.mean(errors)), float(np.std(errors))
     std = std if std > 1e-6 * mean else 0.0  # seeds that agree to rounding (constant velocity on FleX)
-    return f"{mean / SCALE:.3g} ± {std / SCALE:.2g} ({len(errors)})"
+    return f"{spread((mean, std, 0))} ({len(errors)})"
 
 
 def orderings_table(runs: list[Run]) -> list[dict]:
