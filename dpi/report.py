@@ -68,7 +68,7 @@ def run_entries(runs: list[Run], times: list[dict], made_by: str) -> list[dict]:
                 "dir": str(run.dir),
                 "env": run.env,
                 "model": run.model,
-                "overrides": run.overrides,
+                "overrides": run.shown_overrides,  # a later report needs what it computed, not where it ran
                 "variant": run.variant,
                 "as_preset": list(run.as_preset),
                 "sweep": run.sweep,

@@ -75,9 +75,13 @@ class Run:
         return Path(str(OmegaConf.select(OmegaConf.load(hydra_file), "hydra.runtime.cwd"))) / path
 
     @property
+    def shown_overrides(self) -> list[str]:
+        """Its overrides but those saying where or how it ran (folders of one machine, threads, loggers)."""
+        return [o for o in self.overrides if not o.startswith(NOT_A_SETTING)]
+
+    @property
     def command(self) -> str:
-        shown = [o for o in self.overrides if not o.startswith(NOT_A_SETTING)]
-        return "python -m dpi.train " + " ".join(shown)
+        return "python -m dpi.train " + " ".join(self.shown_overrides)
 
 
 def read_run(folder: Path) -> Run:
