@@ -246,6 +246,21 @@ def test_a_model_that_asks_for_it_keeps_its_particles_inside_the_moving_box(simu
     assert np.allclose(predicted.positions[-1, :, 0], left + rollout.shape_half_extents[1, 0], atol=1e-5)
 
 
+def test_face_range_adds_each_static_face_s_distance_out_to_that_range(simulated_data):
+    plain, far = tiny_model("boxbath", simulated_data), tiny_model("boxbath", simulated_data, face_range=1.0)
+    graph = samples_for(plain, simulated_data, "boxbath")[0]
+    near_state, far_state = plain.featurizer.nodes(graph)[1], far.featurizer.nodes(graph)[1]
+    faces = plain.featurizer.faces
+    assert far_state.shape[1] == near_state.shape[1] + len(faces)
+    torch.testing.assert_close(far_state[:, : near_state.shape[1]], near_state)
+    floor = next(k for k, (axis, face, sign) in enumerate(faces) if axis == 1 and sign > 0)
+    height = graph.pos[:, 1] - faces[floor][1]
+    torch.testing.assert_close(far_state[:, near_state.shape[1] + floor], height.clamp(0.0, 1.0))
+    assert height.max() > 2 * plain.scene.neighbor_radius  # the near feature alone saturates there
+    with pytest.raises(ConfigError, match="model.face_range: expected > 0"):
+        tiny_model("boxbath", simulated_data, face_range=0.0)
+
+
 def test_isotropic_motion_scale_is_one_scale_for_all_axes(simulated_data):
     stats = load_or_compute_stats(RolloutSet([simulated_data / "fluidshake" / "train.h5"]))
     per_axis, isotropic = Normalizer(stats, 0.03), Normalizer(stats, 0.03, "isotropic")

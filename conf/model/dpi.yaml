@@ -17,6 +17,7 @@ impl: fast                   # fast, or reference: the direct per-relation compu
 precision: float32           # float32, or bf16: the propagation stages under bfloat16 autocast (faster on AMX CPUs and GPUs)
 layer_norm: false            # LayerNorm in the encoders and node updates (GNS-style; not the paper)
 contain: false               # predicted particles moved back out of the container's walls and static faces (not the paper)
+face_range: null             # metres: distances to the static faces also read out to this range (null: the neighbour radius only)
 relations: radius            # particle relations: radius (rebuilt each step), complete, static (HRN)
 hierarchy_all: false         # roots for every object, not only those the env marks
 max_particles: null          # refuse larger scenes (for the complete graph)

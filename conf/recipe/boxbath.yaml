@@ -7,6 +7,7 @@ defaults:
 model:
   motion_scale: isotropic    # one velocity scale for all axes
   layer_norm: true           # with the average, every seed's FleX error within 1.2x of the others'
+  face_range: 1.0            # m: a particle reads its height above the floor, so the column's collapse is learnt
 task:
   rollouts_per_validation: 2 # the checkpoint is chosen on these: one rollout picks by luck
   velocity_noise: 0.03       # m/s random-walk input noise: without it the rollouts drifted

@@ -92,6 +92,9 @@ class DPINet(nn.Module):
     `contain`: the learned simulator moves predicted particles back out of the container's walls and static
     faces (`LearnedSimulator.contained`; not the paper's).
 
+    `face_range`: `relative` features also read the distance to each static face out to this many metres,
+    beside the one clipped at the neighbour radius (not the paper's; None: only that one).
+
     `precision`: `bf16` runs the propagation stages under bfloat16 autocast (AMX units on recent CPUs,
     tensor cores on GPUs; docs/speed.md gives its speed and error), features and heads in float32.
 
@@ -122,6 +125,7 @@ class DPINet(nn.Module):
         precision: str = "float32",
         layer_norm: bool = False,
         contain: bool = False,
+        face_range: float | None = None,
         name: str = "dpi",
     ):
         super().__init__()
@@ -137,7 +141,9 @@ class DPINet(nn.Module):
         self.scene = scene
         # what the graph builder must build for this model (the one route these settings take)
         self.graph_settings = {"relations": relations, "max_particles": max_particles}
-        self.featurizer = Featurizer(self.scene, stats, features, velocity_noise, motion_scale, velocity_clip)
+        self.featurizer = Featurizer(
+            self.scene, stats, features, velocity_noise, motion_scale, velocity_clip, face_range
+        )
         self.effect = effect
         self.specs = stage_specs(self.scene, propagation_steps)
         f = self.featurizer

@@ -4,7 +4,8 @@ Two modes:
 - `original`: absolute normalised positions and velocities on nodes and on both ends of each
   relation, as in the paper and its released checkpoints.
 - `relative`: translation invariant. Nodes carry normalised velocities, distances to the container's
-  faces (clipped at the neighbour radius) and, for plastic particles, the offset to their rest
+  faces (clipped at the neighbour radius; with `face_range` also to that range, so that a particle far
+  from the floor knows its height) and, for plastic particles, the offset to their rest
   position; relations carry the sender's offset from the receiver (for a box: from its nearest
   surface point), its length and the relation type.
 """
@@ -43,13 +44,16 @@ class Featurizer(nn.Module):
         velocity_noise: float = 0.0,
         motion_scale: str = "per_axis",
         velocity_clip: float | None = None,
+        face_range: float | None = None,
     ):
         super().__init__()
         if mode not in MODES:
             raise ConfigError(f"model.features: expected one of {', '.join(MODES)}, got {mode!r}")
         if velocity_clip is not None and not velocity_clip > 0:
             raise ConfigError(f"model.velocity_clip: expected > 0 (standard deviations) or null, got {velocity_clip}")
-        self.scene, self.mode, self.velocity_clip = scene, mode, velocity_clip
+        if face_range is not None and not face_range > 0:
+            raise ConfigError(f"model.face_range: expected > 0 (metres) or null, got {face_range}")
+        self.scene, self.mode, self.velocity_clip, self.face_range = scene, mode, velocity_clip, face_range
         self.normalizer = Normalizer(stats, velocity_noise, motion_scale)
         materials = sorted(scene.materials)
         kinds = [int(m) for m in materials] + ([ROOT_KIND] if any(o.hierarchy for o in scene.objects) else [])
@@ -72,7 +76,8 @@ class Featurizer(nn.Module):
             self.state_dim = series * 3 + series * 3 * history + shape_dim
             self.relation_dim = 2 * (self.attr_dim + self.state_dim) + 1
         else:
-            self.state_dim = series * 3 * history + (3 if scene.has_plastic else 0) + len(self.faces) + shape_dim
+            face_dim = len(self.faces) * (2 if face_range else 1)
+            self.state_dim = series * 3 * history + (3 if scene.has_plastic else 0) + face_dim + shape_dim
             self.relation_dim = 2 * (self.attr_dim + self.state_dim) + 4 + len(RelationType)
         self.node_dim = self.attr_dim + self.state_dim
 
@@ -134,8 +139,10 @@ class Featurizer(nn.Module):
         parts = self._velocities(graph)
         if self.scene.has_plastic:
             parts.append((graph.rest_pos - graph.pos) / radius)
-        for axis, face, sign in self.faces:
-            parts.append(((graph.pos[:, axis : axis + 1] - face) * sign / radius).clamp(0.0, 1.0))
+        ranges = [radius] + ([self.face_range] if self.face_range else [])
+        for reach in ranges:
+            for axis, face, sign in self.faces:
+                parts.append(((graph.pos[:, axis : axis + 1] - face) * sign / reach).clamp(0.0, 1.0))
         return torch.cat(parts + self._shape_pose(graph), 1)
 
     def relations(
