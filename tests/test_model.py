@@ -247,18 +247,21 @@ def test_a_model_that_asks_for_it_keeps_its_particles_inside_the_moving_box(simu
 
 
 def test_face_range_adds_each_static_face_s_distance_out_to_that_range(simulated_data):
-    plain, far = tiny_model("boxbath", simulated_data), tiny_model("boxbath", simulated_data, face_range=1.0)
+    plain, far = tiny_model("boxbath", simulated_data), tiny_model("boxbath", simulated_data, face_range=0.5)
     graph = samples_for(plain, simulated_data, "boxbath")[0]
     near_state, far_state = plain.featurizer.nodes(graph)[1], far.featurizer.nodes(graph)[1]
     faces = plain.featurizer.faces
-    assert far_state.shape[1] == near_state.shape[1] + len(faces)
+    assert far_state.shape[1] == far.featurizer.state_dim == near_state.shape[1] + len(faces)
     torch.testing.assert_close(far_state[:, : near_state.shape[1]], near_state)
+    for k, (axis, face, sign) in enumerate(faces):  # inward distance to each face, in half metres, clipped at 1
+        inward = (graph.pos[:, axis] - face) * sign
+        torch.testing.assert_close(far_state[:, near_state.shape[1] + k], (inward / 0.5).clamp(0.0, 1.0))
     floor = next(k for k, (axis, face, sign) in enumerate(faces) if axis == 1 and sign > 0)
-    height = graph.pos[:, 1] - faces[floor][1]
-    torch.testing.assert_close(far_state[:, near_state.shape[1] + floor], height.clamp(0.0, 1.0))
-    assert height.max() > 2 * plain.scene.neighbor_radius  # the near feature alone saturates there
+    assert (graph.pos[:, 1] - faces[floor][1]).max() > 2 * plain.scene.neighbor_radius  # the near one saturates there
     with pytest.raises(ConfigError, match="model.face_range: expected > 0"):
         tiny_model("boxbath", simulated_data, face_range=0.0)
+    with pytest.raises(ConfigError, match="model.face_range: only relative features"):
+        tiny_model("boxbath", simulated_data, face_range=1.0, features="original")
 
 
 def test_isotropic_motion_scale_is_one_scale_for_all_axes(simulated_data):

@@ -53,6 +53,8 @@ class Featurizer(nn.Module):
             raise ConfigError(f"model.velocity_clip: expected > 0 (standard deviations) or null, got {velocity_clip}")
         if face_range is not None and not face_range > 0:
             raise ConfigError(f"model.face_range: expected > 0 (metres) or null, got {face_range}")
+        if face_range is not None and mode != "relative":
+            raise ConfigError(f"model.face_range: only relative features read the faces, got features={mode}")
         self.scene, self.mode, self.velocity_clip, self.face_range = scene, mode, velocity_clip, face_range
         self.normalizer = Normalizer(stats, velocity_noise, motion_scale)
         materials = sorted(scene.materials)
