@@ -55,7 +55,9 @@ class Featurizer(nn.Module):
             raise ConfigError(f"model.face_range: expected > 0 (metres) or null, got {face_range}")
         if face_range is not None and mode != "relative":
             raise ConfigError(f"model.face_range: only relative features read the faces, got features={mode}")
-        self.scene, self.mode, self.velocity_clip, self.face_range = scene, mode, velocity_clip, face_range
+        self.scene, self.mode, self.velocity_clip = scene, mode, velocity_clip
+        # the distances at which a face's feature saturates: the neighbour radius, and face_range where set
+        self.face_reaches = [scene.neighbor_radius] + ([face_range] if face_range is not None else [])
         self.normalizer = Normalizer(stats, velocity_noise, motion_scale)
         materials = sorted(scene.materials)
         kinds = [int(m) for m in materials] + ([ROOT_KIND] if any(o.hierarchy for o in scene.objects) else [])
@@ -78,7 +80,7 @@ class Featurizer(nn.Module):
             self.state_dim = series * 3 + series * 3 * history + shape_dim
             self.relation_dim = 2 * (self.attr_dim + self.state_dim) + 1
         else:
-            face_dim = len(self.faces) * (2 if face_range else 1)
+            face_dim = len(self.faces) * len(self.face_reaches)
             self.state_dim = series * 3 * history + (3 if scene.has_plastic else 0) + face_dim + shape_dim
             self.relation_dim = 2 * (self.attr_dim + self.state_dim) + 4 + len(RelationType)
         self.node_dim = self.attr_dim + self.state_dim
@@ -141,8 +143,7 @@ class Featurizer(nn.Module):
         parts = self._velocities(graph)
         if self.scene.has_plastic:
             parts.append((graph.rest_pos - graph.pos) / radius)
-        ranges = [radius] + ([self.face_range] if self.face_range else [])
-        for reach in ranges:
+        for reach in self.face_reaches:
             for axis, face, sign in self.faces:
                 parts.append(((graph.pos[:, axis : axis + 1] - face) * sign / reach).clamp(0.0, 1.0))
         return torch.cat(parts + self._shape_pose(graph), 1)
