@@ -2,7 +2,10 @@
 2x and 4x the particles (dpi/bench/hard_cases.py says what each column measures).
 
     python benchmarks/hard_cases.py --checkpoints <ckpt> ... [--rollouts 3] [--factor 10]
-        [--out docs/hard_cases.md]
+        [--contain true|false] [--out docs/hard_cases.md]
+
+`--contain` rolls every checkpoint out with predictions kept inside the container (`model.contain`) or
+without, whatever it was trained with (as `dpi.evaluate contain=`); left out, each checkpoint's own.
 
 With `--out` the table, a plot of MSE against step and the command, date and hardware replace the
 `hard_cases:long` section of that Markdown file.
@@ -25,6 +28,7 @@ def main() -> None:
     parser.add_argument("--rollouts", type=int, default=3)
     parser.add_argument("--factor", type=int, default=10)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--contain", choices=("true", "false"), help="override each checkpoint's model.contain")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     setup_process(args.threads)
@@ -32,6 +36,8 @@ def main() -> None:
     for checkpoint in args.checkpoints:
         task = load_task(checkpoint)
         name = task.hparams.env["name"]
+        if args.contain is not None:
+            task.model.contain = args.contain == "true"  # read by the learned simulator
         if name not in scenes:
             scenes[name] = scenes_for(name, args.rollouts, args.factor)
         results.append(measure(checkpoint, task.model, scenes[name], args.factor))

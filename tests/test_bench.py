@@ -79,6 +79,8 @@ def test_hard_cases_count_a_diverging_model_as_diverged_everywhere(simulated_dat
     assert lost["physical"] == 0.0 and lost["outside_m"] == float("inf")
     text = hard_cases.table([kept, lost], factor=10)
     assert "0% of 2" in text and "100% of 2" in text and f"{DIVERGED:g}" in text
+    assert "| nan / nan |" in text.splitlines()[-1]  # the diverged model's last frame has no statistics
+    assert hard_cases.ratio_range([0.5, 1.234]) == "0.50-1.23" and hard_cases.ratio_range([1.0, 1.001]) == "1.00"
 
 
 def test_the_seed_spread_gives_the_largest_error_over_the_smallest():

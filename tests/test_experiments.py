@@ -102,6 +102,19 @@ def test_a_tiny_sweep_runs_in_parallel_and_the_report_retimes_every_run(simulate
     relations = {run["dir"]: run["relations_per_step"] for run in report["runs"]}
     assert {run["dir"]: run["relations_per_step"] for run in retimed} == relations
     assert "timed on a model built from their config" in (tmp_path / "mixed" / "report.md").read_text()
+    # a run dir replaces the joined run of its cell (env, model, variant, seed) found elsewhere: a re-run
+    moved = tmp_path / "moved.json"
+    moved.write_text(json.dumps({"runs": [{**run, "dir": f"elsewhere/{k}"} for k, run in enumerate(report["runs"])]}))
+    cli(
+        "dpi.report",
+        f"inputs=[{moved},{first}]",
+        f"hydra.run.dir={tmp_path / 'rerun'}",
+        "timing.steps=3",
+        "timing.repeats=1",
+        f"reference_dir={tmp_path / 'no_flex'}",
+    )
+    rerun = json.loads((tmp_path / "rerun" / "report.json").read_text())["runs"]
+    assert len(rerun) == 2 and sum(run["dir"].startswith("elsewhere/") for run in rerun) == 1
     # a report.json made before it kept configs cannot be timed again: refused, naming it
     older = tmp_path / "older.json"
     older.write_text(json.dumps({"runs": [{k: v for k, v in run.items() if k != "config"} for run in report["runs"]]}))

@@ -2,6 +2,7 @@
 # RiceGrip on a CPU (common.yaml): what holds its rollouts (docs/recipes.md).
 defaults:
   - common
+  - /callbacks/average@callbacks.ema: ema  # with the weights' moving average no late validation diverges (docs/recipes.md)
 
 model:
   motion_scale: isotropic    # one velocity scale for all axes

@@ -151,13 +151,23 @@ def label(result: dict) -> str:
     return result["env"] if result["seed"] is None else f"{result['env']} ({result['seed']})"
 
 
+def ratio_range(ratios: list[float]) -> str:
+    """The lowest and highest of the rollouts' ratios ("nan" where a rollout's last frame is not finite)."""
+    finite = [r for r in ratios if np.isfinite(r)]
+    if len(finite) < len(ratios) or not finite:
+        return "nan"
+    low, high = min(finite), max(finite)
+    return f"{low:.2f}" if f"{low:.2f}" == f"{high:.2f}" else f"{low:.2f}-{high:.2f}"
+
+
 def table(results: list[dict], factor: int) -> str:
     head = (
         f"| env (seed) | particles | rollout MSE, training length | rollout MSE, {factor}x "
         f"| MSE at 1x / 2x / 5x / {factor}x | diverged (not finite, or last MSE > {DIVERGED:g} m²) "
-        "| physical (farthest outside, m) | rollout MSE at 1x / 2x / 4x particles (particles) |"
+        "| physical (farthest outside, m) | last frame's spacing / neighbours over the truth's "
+        "| rollout MSE at 1x / 2x / 4x particles (particles) |"
     )
-    lines = [head, "| --- | ---: | ---: | ---: | --- | ---: | ---: | --- |"]
+    lines = [head, "| --- | ---: | ---: | ---: | --- | ---: | ---: | --- | --- |"]
     for r in results:
         at = " / ".join(f"{r[f'mse_at_{k}x']:.3g}" for k in (1, 2, 5, factor))
         sizes = " / ".join(f"{r[f'mse_{n}']:.3g}" for n in ("1x", "2x", "4x"))
@@ -165,6 +175,7 @@ def table(results: list[dict], factor: int) -> str:
         lines.append(
             f"| {label(r)} | {r['particles']} | {r['mse_trained_length']:.3g} | {r['mse_long']:.3g} | {at} "
             f"| {r['diverged']:.0%} of {r['rollouts']} | {r['physical']:.0%} ({r['outside_m']:.3g}) "
+            f"| {ratio_range(r['last_spacing_ratio'])} / {ratio_range(r['last_neighbours_ratio'])} "
             f"| {sizes} ({counts}) |"
         )
     return "\n".join(lines)

@@ -166,10 +166,16 @@ def read_report(path: Path) -> list[Run]:
     return runs
 
 
+def cell(run: Run) -> tuple:
+    """What a run measures: its env, model, variant and seed (a run of the same cell is a re-run)."""
+    return run.env, run.model, run.variant, run.setting("seed")
+
+
 def find_runs(inputs: list[str | Path]) -> list[Run]:
     """Every finished run at or below each input (a run dir, a sweep dir or any folder of them; or an
     earlier report's report.json), in path order, each once: a run given both as its dir and in a
-    report.json is read from its dir."""
+    report.json is read from its dir, and a run dir replaces a joined run of its cell (a cell re-run, e.g.
+    after its recipe changed)."""
     found: dict[Path, Run] = {}
     joined: dict[Path, Run] = {}
     for given in inputs:
@@ -186,4 +192,6 @@ def find_runs(inputs: list[str | Path]) -> list[Run]:
             raise UserError(f"inputs: no finished dpi.train run (metrics.json with .hydra/) in {root}")
         for folder in folders:
             found.setdefault(folder.resolve(), read_run(folder))
-    return list(found.values()) + [run for key, run in joined.items() if key not in found]
+    cells = {cell(run) for run in found.values()}
+    kept = [run for key, run in joined.items() if key not in found and cell(run) not in cells]
+    return list(found.values()) + kept
