@@ -2,7 +2,8 @@
 # RiceGrip on a CPU (common.yaml): what holds its rollouts (docs/recipes.md).
 defaults:
   - common
-  - /callbacks/average@callbacks.ema: ema  # with the weights' moving average no late validation diverges (docs/recipes.md)
+  # with the weights' average no late validation is above constant velocity's (docs/recipes.md)
+  - /callbacks/average@callbacks.ema: ema
 
 model:
   motion_scale: isotropic    # one velocity scale for all axes

@@ -9,7 +9,8 @@ the MSE at 1x, 2x, 5x and 10x the training length, the fraction of rollouts that
 not finite, or a last-step MSE above `DIVERGED`, 1 m^2: particles metres outside every scene), the
 fraction that stayed physical (`dpi/bench/physical.py`: within one particle spacing of the scene's
 bounds at every step, the last frame's spacing and neighbour counts within 25% of the truth's) with the
-farthest any particle got outside, and the rollout MSE of the larger scenes beside the training size.
+farthest any particle got outside, the lowest and highest over the rollouts of the last frame's spacing and
+neighbour count over the truth's, and the rollout MSE of the larger scenes beside the training size.
 """
 
 from __future__ import annotations
@@ -152,7 +153,7 @@ def label(result: dict) -> str:
 
 
 def ratio_range(ratios: list[float]) -> str:
-    """The lowest and highest of the rollouts' ratios ("nan" where a rollout's last frame is not finite)."""
+    """The lowest and highest of the rollouts' ratios ("nan" where any rollout's last frame is not finite)."""
     finite = [r for r in ratios if np.isfinite(r)]
     if len(finite) < len(ratios) or not finite:
         return "nan"
